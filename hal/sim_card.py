@@ -1,0 +1,68 @@
+"""The simulated card: a 16-bit ADC and a 12-bit DAC wired to the simulated stage.
+
+The DAC drives the five amplifier inputs; the ADC reads the five gap sensors
+and the five current monitors (sim_plant.stage.read_sensors order).  Each call
+first advances the stage to the call's time with the previous outputs held, so
+the same kernels serve lockstep simulation (t = k / rate) and wall-clock
+operation (t = the real time of the access).
+"""
+import numpy as np
+from numba import njit
+
+from hal.card import Card
+from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, volts_to_code
+from sim_plant.build import build_stage
+from sim_plant.layout import N_COIL, N_SENSOR
+from sim_plant.stage import N_TRUTH, advance, read_sensors, truth
+
+# device tuple: the eight stage arrays, then the card's own
+HELD_V, CONV, VOLTS = 8, 9, 10
+
+
+@njit(cache=True, nogil=True)
+def sim_read_adc(dev, t, adc_codes, aux):
+    x, p, clock, events, cursor, rng, work, q, held, conv, volts = dev
+    advance(x, p, clock, events, cursor, work, q, held, t)
+    read_sensors(x, p, rng, volts)
+    for j in range(N_SENSOR + N_COIL):
+        adc_codes[j] = volts_to_code(volts[j], conv[ADC_LSB], conv[ADC_MIN], conv[ADC_MAX])
+    truth(x, aux)
+
+
+@njit(cache=True, nogil=True)
+def sim_write_dac(dev, t, dac_codes):
+    x, p, clock, events, cursor, rng, work, q, held, conv, volts = dev
+    advance(x, p, clock, events, cursor, work, q, held, t)
+    for k in range(N_COIL):
+        held[k] = dac_codes[k] * conv[DAC_LSB]
+
+
+@njit(cache=True, nogil=True)
+def sim_safe_output(dev, t):
+    x, p, clock, events, cursor, rng, work, q, held, conv, volts = dev
+    advance(x, p, clock, events, cursor, work, q, held, t)
+    for k in range(N_COIL):
+        held[k] = 0.0
+
+
+class SimCard(Card):
+    read_adc = sim_read_adc
+    write_dac = sim_write_dac
+    safe_output = sim_safe_output
+    n_aux = N_TRUTH
+
+    def __init__(self, channels, plant, rate_hz, substeps, seed, events):
+        super().__init__(channels)
+        if channels.n_adc != N_SENSOR + N_COIL or channels.n_dac != N_COIL:
+            raise ValueError(f"the sim card has {N_SENSOR + N_COIL} ADC and {N_COIL} DAC channels")
+        self._args = (plant, rate_hz, substeps, seed, events)
+        self.derived = None
+
+    def open(self):
+        stage, self.derived = build_stage(*self._args)
+        self.device = stage + (np.zeros(N_COIL), self.channels.converter(), np.zeros(N_SENSOR + N_COIL))
+
+    @property
+    def stage(self):
+        """The stage arrays (state, params, clock, ...) for inspection and tests."""
+        return self.device[:8]

@@ -1,0 +1,59 @@
+"""The control cycle: read ADC -> pose -> controller -> write DAC -> sample row.
+
+One compiled function with no Python inside; the card's kernels and the
+controller's step arrive as arguments (numba first-class functions), so the
+cycle knows neither the simulator nor any particular controller.
+
+    io   = (conv, adc_zero_v, adc_scale, geometry)     card scaling, sensor geometry
+    buf  = (adc_codes, si, pose, amp_volts, dac_codes, aux)   preallocated scratch
+    ctrl = (gains, state)
+
+These two entry points are compiled once per process (cache=False): numba's
+cache keys a function that takes dispatchers by their identity, and its index
+file breaks when a later process re-saves such keys.  Every kernel they call is
+cached, so the per-process compile only links and specialises (about 1-3 s),
+done during warm-up before the loop is armed.
+"""
+from numba import njit
+
+from hal.channels import adc_codes_to_si, volts_to_dac_codes
+from maglevd.kinematics import pose_from_gaps
+
+
+@njit(cache=False, nogil=True)
+def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, dt, seq, row):
+    """One sample at time t; the sample is written into row."""
+    conv, adc_zero, adc_scale, geometry = io
+    gains, state = ctrl
+    adc, si, pose, volts, dac, aux = buf
+    read_adc(dev, t, adc, aux)
+    adc_codes_to_si(adc, conv, adc_zero, adc_scale, si)
+    pose_from_gaps(si[0:5], geometry, pose)
+    control(pose, si[5:10], gains, state, dt, volts)
+    volts_to_dac_codes(volts, conv, dac)
+    write_dac(dev, t, dac)
+    n_adc, n_dac, n_aux = adc.shape[0], dac.shape[0], aux.shape[0]
+    row[0] = t
+    row[1] = seq
+    c = 2
+    for j in range(n_adc):
+        row[c + j] = adc[j]
+    c += n_adc
+    for k in range(n_dac):
+        row[c + k] = dac[k]
+    c += n_dac
+    for i in range(5):
+        row[c + i] = pose[i]
+        row[c + 5 + i] = si[5 + i]
+    c += 10
+    for j in range(n_aux):
+        row[c + j] = aux[j]
+
+
+@njit(cache=False, nogil=True)
+def run_lockstep(read_adc, write_dac, control, dev, io, ctrl, buf, rate_hz, first_seq, rows):
+    """rows.shape[0] cycles at t = seq / rate_hz: the simulated clock, no waiting."""
+    dt = 1.0 / rate_hz
+    for k in range(rows.shape[0]):
+        seq = first_seq + k
+        control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, seq / rate_hz, dt, seq, rows[k])

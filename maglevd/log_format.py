@@ -1,0 +1,74 @@
+"""The maglevd MCAP log format (README "Log format").
+
+/maglev/sample  protobuf maglevd.Sample, one per loop sample:
+                t (s), seq, adc[n_adc] codes, dac[n_dac] codes, measured pose
+                X theta Z phi psi (m, rad; deviations from the operating point),
+                measured coil currents i[5] (A)
+/sim/truth      protobuf maglevd.SimTruth (sim backend only), every sample:
+                true pose, its rates (X_dot ...), true coil currents i[5]
+/maglev/event   json with a jsonschema: {t, kind, detail}
+Metadata "maglevd.config" holds the effective config as YAML, "maglevd.derived"
+the derived plant parameters; the config is also attached as config.yaml.
+"""
+import numpy as np
+
+from maglevd.mcap_log.proto_layout import Field, FixedProtoMessage
+from sim_plant.layout import DOF_NAMES
+
+FORMAT_VERSION = "1"
+
+EVENT_SCHEMA = {
+    "type": "object",
+    "title": "maglevd.Event",
+    "properties": {
+        "t": {"type": "number", "description": "s"},
+        "kind": {"type": "string", "description": "start, stop, config, scenario, fault, ..."},
+        "detail": {"type": "string"},
+    },
+    "required": ["t", "kind", "detail"],
+}
+
+
+def sample_message(n_adc, n_dac):
+    return FixedProtoMessage("maglevd.Sample", (
+        Field("t", "double"), Field("seq", "fixed64"),
+        Field("adc", "sfixed32[]", n_adc), Field("dac", "sfixed32[]", n_dac),
+        *(Field(name, "double") for name in DOF_NAMES),
+        Field("i", "double[]", 5)))
+
+
+TRUTH_MESSAGE = FixedProtoMessage("maglevd.SimTruth", (
+    Field("t", "double"),
+    *(Field(name, "double") for name in DOF_NAMES),
+    *(Field(name + "_dot", "double") for name in DOF_NAMES),
+    Field("i", "double[]", 5)))
+
+
+def sample_columns(rows, layout):
+    """/maglev/sample columns from loop rows (maglevd.sample_row)."""
+    pose = rows[:, layout.pose]
+    cols = {"t": rows[:, 0], "seq": rows[:, 1].astype(np.uint64),
+            "adc": rows[:, layout.adc].astype(np.int32), "dac": rows[:, layout.dac].astype(np.int32),
+            "i": rows[:, layout.i]}
+    for k, name in enumerate(DOF_NAMES):
+        cols[name] = pose[:, k]
+    return cols
+
+
+def truth_columns(rows, layout):
+    """/sim/truth columns from the sim card's aux values (sim_plant.stage.truth)."""
+    aux = rows[:, layout.aux]
+    cols = {"t": rows[:, 0], "i": aux[:, 10:15]}
+    for k, name in enumerate(DOF_NAMES):
+        cols[name] = aux[:, k]
+        cols[name + "_dot"] = aux[:, 5 + k]
+    return cols
+
+
+def log_time_ns(seq, rate_hz):
+    """Sample times in integer nanoseconds, exact for integer periods."""
+    seq = np.asarray(seq, dtype=np.int64)
+    period_ns = 1e9 / rate_hz
+    if period_ns == int(period_ns):
+        return seq * int(period_ns)
+    return np.rint(seq * period_ns).astype(np.int64)

@@ -1,0 +1,34 @@
+"""Classical fourth-order Runge-Kutta step over the stage dynamics."""
+from numba import njit
+
+from sim_plant.dynamics import derivative
+from sim_plant.layout import N_STATE
+
+# rows of the work array
+K1, K2, K3, K4, XT = 0, 1, 2, 3, 4
+N_WORK = 5
+TINY = 1e-200
+N_FORCE_ROWS = 8     # q: passive, five coils, total, sensor displacements
+
+
+@njit(cache=True, nogil=True)
+def rk4_step(x, p, t, h, amp_in, work, q):
+    """Advance x by one step h with the amplifier inputs held (zero-order hold).
+    work is float64[5, N_STATE] scratch, q float64[8, 5]."""
+    k1, k2, k3, k4, xt = work[K1], work[K2], work[K3], work[K4], work[XT]
+    derivative(x, p, t, amp_in, k1, q)
+    for i in range(N_STATE):
+        xt[i] = x[i] + 0.5 * h * k1[i]
+    derivative(xt, p, t + 0.5 * h, amp_in, k2, q)
+    for i in range(N_STATE):
+        xt[i] = x[i] + 0.5 * h * k2[i]
+    derivative(xt, p, t + 0.5 * h, amp_in, k3, q)
+    for i in range(N_STATE):
+        xt[i] = x[i] + h * k3[i]
+    derivative(xt, p, t + h, amp_in, k4, q)
+    c = h / 6.0
+    for i in range(N_STATE):
+        v = x[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        # flush to zero: a decaying state must not reach the denormal range,
+        # where every floating-point operation costs ~100x (a timing hazard)
+        x[i] = v if abs(v) > TINY else 0.0

@@ -1,0 +1,37 @@
+"""Deterministic noise source kept in a plain uint64 array (splitmix64).
+
+Kept in the plant's own state rather than numba's global generator so a run
+is bit-identical for a seed whichever thread runs it.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+
+def new_rng(seed):
+    """A generator state array for an integer seed."""
+    return np.array([np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(1)], dtype=np.uint64)
+
+
+@njit(cache=True, nogil=True)
+def next_u64(state):
+    state[0] += np.uint64(0x9E3779B97F4A7C15)
+    z = state[0]
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, nogil=True)
+def uniform(state):
+    """Uniform in (0, 1)."""
+    return ((next_u64(state) >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, nogil=True)
+def gaussian(state):
+    """Standard normal sample (Box-Muller, one of the pair)."""
+    u1 = uniform(state)
+    u2 = uniform(state)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)

@@ -1,0 +1,70 @@
+"""The simulated stage as compiled kernels over plain arrays.
+
+A stage is the tuple of arrays made by ``sim_plant.build.build_stage``:
+    x       float64[N_STATE]     state (sim_plant.layout)
+    p       float64[N_PARAM]     parameters (sim_plant.layout)
+    clock   float64[3]           (t, step h, steps taken)
+    events  float64[n, 4]        scenario table (sim_plant.scenario)
+    cursor  int64[1]             events applied so far
+    rng     uint64[1]            noise generator state
+    work    float64[5, N_STATE]  RK4 scratch
+    q       float64[8, 5]        generalised-force scratch (sim_plant.dynamics)
+The stage integrates with a fixed step; ``advance`` takes it to any later time,
+so a caller can drive it in lockstep or by the wall clock alike.
+"""
+from numba import njit
+
+from sim_plant.integrator import rk4_step
+from sim_plant.layout import (
+    CUR, N_COIL, N_SENSOR, SENS, VEL,
+    P_CURMON_GAIN, P_CURMON_NOISE, P_SENSOR_GAIN, P_SENSOR_GAP0, P_SENSOR_NOISE,
+    P_SENSOR_OFFSET, P_SENSOR_RANGE,
+)
+from sim_plant.rng import gaussian
+from sim_plant.scenario import apply_due_events
+
+# columns of the truth record
+N_TRUTH = 15   # pose (5), pose rates (5), coil currents (5)
+
+
+@njit(cache=True, nogil=True)
+def advance(x, p, clock, events, cursor, work, q, amp_in, t_target):
+    """Integrate in fixed steps until the next step would pass t_target.
+
+    The amplifier inputs amp_in (V) are held over the interval; the plant lags
+    t_target by less than one step, which carries into the next call."""
+    h = clock[1]
+    n = clock[2]
+    while (n + 1.0) * h <= t_target + 1e-3 * h:
+        t = n * h
+        apply_due_events(events, cursor, p, t)
+        rk4_step(x, p, t, h, amp_in, work, q)
+        n += 1.0
+    clock[2] = n
+    clock[0] = n * h
+
+
+@njit(cache=True, nogil=True)
+def read_sensors(x, p, rng, volts):
+    """Sensor output voltages: five gap sensors (paper 001 §3: 0-2 mm -> 0-2 V,
+    saturating outside the range, with noise and calibration offset), then one
+    current monitor per coil."""
+    gain, gap0, span, noise = p[P_SENSOR_GAIN], p[P_SENSOR_GAP0], p[P_SENSOR_RANGE], p[P_SENSOR_NOISE]
+    for j in range(N_SENSOR):
+        gap = gap0 + x[SENS + j] + p[P_SENSOR_OFFSET + j] + noise * gaussian(rng)
+        if gap < 0.0:
+            gap = 0.0
+        elif gap > span:
+            gap = span
+        volts[j] = gain * gap
+    for ch in range(N_COIL):
+        volts[N_SENSOR + ch] = p[P_CURMON_GAIN] * (x[CUR + ch] + p[P_CURMON_NOISE] * gaussian(rng))
+
+
+@njit(cache=True, nogil=True)
+def truth(x, out):
+    """True pose, pose rates and coil currents into out[0:15]."""
+    for i in range(5):
+        out[i] = x[i]
+        out[5 + i] = x[VEL + i]
+        out[10 + i] = x[CUR + i]
