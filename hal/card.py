@@ -19,7 +19,8 @@ from hal.channels import ChannelMap
 
 
 class Card(ABC):
-    #: numba dispatchers implementing the per-sample calls (set by subclasses)
+    #: numba dispatchers implementing the per-sample calls, set by subclasses
+    #: as staticmethod(...) so that card.read_adc is the dispatcher itself
     read_adc = None
     write_dac = None
     safe_output = None

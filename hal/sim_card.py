@@ -46,9 +46,9 @@ def sim_safe_output(dev, t):
 
 
 class SimCard(Card):
-    read_adc = sim_read_adc
-    write_dac = sim_write_dac
-    safe_output = sim_safe_output
+    read_adc = staticmethod(sim_read_adc)
+    write_dac = staticmethod(sim_write_dac)
+    safe_output = staticmethod(sim_safe_output)
     n_aux = N_TRUTH
 
     def __init__(self, channels, plant, rate_hz, substeps, seed, events):

@@ -1,0 +1,36 @@
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from maglevd.config import defaults
+from maglevd.cycle import run_lockstep
+from maglevd.loop_setup import make_card, make_loop
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def run_rows(config, n_samples, first_seq=0, loop=None):
+    """Run the lockstep cycle for n samples; returns (rows, loop)."""
+    if loop is None:
+        card = make_card(config)
+        card.open()
+        loop = make_loop(config, card)
+    rows = np.zeros((n_samples, loop.layout.width))
+    read_adc, write_dac, control = loop.kernels
+    run_lockstep(read_adc, write_dac, control, loop.card.device, loop.io, loop.ctrl, loop.buf, loop.rate_hz,
+                 first_seq, rows)
+    return rows, loop
+
+
+def maglevd(*args, timeout=120, **kw):
+    """Run the real CLI in a subprocess."""
+    return subprocess.run([sys.executable, "-m", "maglevd.cli", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=kw.pop("cwd", REPO), **kw)
+
+
+@pytest.fixture
+def config():
+    return defaults()
