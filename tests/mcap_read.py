@@ -3,7 +3,7 @@ import json
 
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Message
 from mcap_protobuf.decoder import DecoderFactory
 
 

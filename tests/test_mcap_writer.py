@@ -5,16 +5,9 @@ from __future__ import annotations
 import io
 import json
 import struct
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-try:
-    import maglevd  # noqa: F401
-except ImportError:  # plain `pytest` from the repo root without an installed package
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader

@@ -1,6 +1,5 @@
 """The nonlinear plant against the papers' qualitative facts (paper 000 §II-C, paper 001 §2)."""
 import numpy as np
-import pytest
 
 from sim_plant import layout as L
 from sim_plant.build import build_stage
