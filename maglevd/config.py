@@ -6,6 +6,7 @@ it came from (the file, or ``--set``), as ``ConfigError``.
 import copy
 import difflib
 import math
+import re
 
 import yaml
 
@@ -15,6 +16,24 @@ from sim_plant.scenario import EVENT_KINDS
 
 class ConfigError(ValueError):
     """A configuration that cannot be run; the message names the key and file."""
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads 5e-4 and 1e3 as floats (YAML 1.2), as people write them."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+][0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def read_yaml(text):
+    return yaml.load(text, Loader=_Loader)
 
 
 def defaults(schema=SCHEMA):
@@ -141,7 +160,7 @@ def parse_override(text):
         raise ConfigError(f"--set {text}: expected KEY=VALUE")
     key, raw = text.split("=", 1)
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = read_yaml(raw) if raw.strip() else None
     except yaml.YAMLError as e:
         raise ConfigError(f"--set {text}: value is not valid YAML ({e})") from None
     return key.strip(), value
@@ -176,7 +195,7 @@ def load(path, overrides=()):
     except OSError as e:
         raise ConfigError(f"{source}: cannot read config file ({e.strerror})") from None
     try:
-        user = yaml.safe_load(text)
+        user = read_yaml(text)
     except yaml.YAMLError as e:
         raise ConfigError(f"{source}: invalid YAML: {e}") from None
     if user is not None:

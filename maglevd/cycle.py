@@ -21,7 +21,7 @@ from maglevd.kinematics import pose_from_gaps
 
 
 @njit(cache=False, nogil=True)
-def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, dt, seq, row):
+def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, seq, row):
     """One sample at time t; the sample is written into row."""
     conv, adc_zero, adc_scale, geometry = io
     gains, state = ctrl
@@ -29,7 +29,7 @@ def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, dt, seq, 
     read_adc(dev, t, adc, aux)
     adc_codes_to_si(adc, conv, adc_zero, adc_scale, si)
     pose_from_gaps(si[0:5], geometry, pose)
-    control(pose, si[5:10], gains, state, dt, volts)
+    control(t, pose, si[5:10], gains, state, volts)
     volts_to_dac_codes(volts, conv, dac)
     write_dac(dev, t, dac)
     n_adc, n_dac, n_aux = adc.shape[0], dac.shape[0], aux.shape[0]
@@ -48,12 +48,14 @@ def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, dt, seq, 
     c += 10
     for j in range(n_aux):
         row[c + j] = aux[j]
+    c += n_aux
+    for j in range(state.shape[0]):
+        row[c + j] = state[j]
 
 
 @njit(cache=False, nogil=True)
 def run_lockstep(read_adc, write_dac, control, dev, io, ctrl, buf, rate_hz, first_seq, rows):
     """rows.shape[0] cycles at t = seq / rate_hz: the simulated clock, no waiting."""
-    dt = 1.0 / rate_hz
     for k in range(rows.shape[0]):
         seq = first_seq + k
-        control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, seq / rate_hz, dt, seq, rows[k])
+        control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, seq / rate_hz, seq, rows[k])

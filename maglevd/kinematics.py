@@ -35,3 +35,33 @@ def gaps_from_pose(pose, geometry, h):
     h[2] = X + b_s * theta
     h[3] = Z + a_s * phi + b_s * psi
     h[4] = Z + a_s * phi - b_s * psi
+
+
+# ---- input transforms, paper 000 eq. 3.1-3.2 ---------------------------------
+# Modal inputs u = (u1 .. u5) drive X, theta, Z, phi, psi; the coil currents
+# are (I1, I2, IA, IC, ID) with IA = IB.  u3, u4, u5 are eq. 3.2 as printed.
+# For u1, u2 the stage's axes fix the signs: I1 drives the front magnets A, B
+# (y = +a) and I2 the rear ones, both towards +X, so +X needs I1 + I2 and a
+# positive yaw needs the rear pushed harder: u2 = I2 - I1 (eq. 3.1 up to the
+# sign convention of theta, which the paper leaves open).
+
+@njit(cache=True, nogil=True)
+def modal_from_currents(currents, u):
+    """u = T I (eq. 3.1-3.2)."""
+    i1, i2, ia, ic, i_d = currents[0], currents[1], currents[2], currents[3], currents[4]
+    u[0] = i1 + i2
+    u[1] = i2 - i1
+    u[2] = 2.0 * ia + ic + i_d
+    u[3] = ic - i_d
+    u[4] = 2.0 * ia - ic - i_d
+
+
+@njit(cache=True, nogil=True)
+def currents_from_modal(u, currents):
+    """I = T^-1 u, the inverse of eq. 3.1-3.2."""
+    currents[0] = 0.5 * (u[0] - u[1])
+    currents[1] = 0.5 * (u[0] + u[1])
+    currents[2] = 0.25 * (u[2] + u[4])
+    rear = 0.25 * (u[2] - u[4])            # (IC + ID) / 2
+    currents[3] = rear + 0.5 * u[3]
+    currents[4] = rear - 0.5 * u[3]

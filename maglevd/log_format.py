@@ -6,6 +6,9 @@
                 measured coil currents i[5] (A)
 /sim/truth      protobuf maglevd.SimTruth (sim backend only), every sample:
                 true pose, its rates (X_dot ...), true coil currents i[5]
+/maglev/controller/<type>  protobuf, the controller's state after each sample
+                (fields named by its STATE layout: reference, pose rates,
+                modal command u, current commands, integrators, estimates ...)
 /maglev/event   json with a jsonschema: {t, kind, detail}
 Metadata "maglevd.config" holds the effective config as YAML, "maglevd.derived"
 the derived plant parameters; the config is also attached as config.yaml.
@@ -72,3 +75,26 @@ def log_time_ns(seq, rate_hz):
     if period_ns == int(period_ns):
         return seq * int(period_ns)
     return np.rint(seq * period_ns).astype(np.int64)
+
+
+def controller_topic(module_name):
+    return "/maglev/controller/" + module_name
+
+
+def controller_message(module_name, state_layout):
+    """A message with one field per state field, t first."""
+    words = module_name.split("_")
+    name = "maglevd." + "".join(w.capitalize() for w in words) + "State"
+    fields = [Field("t", "double")]
+    for field, count in state_layout.fields:
+        fields.append(Field(field, "double") if count == 1 else Field(field, "double[]", count))
+    return FixedProtoMessage(name, tuple(fields))
+
+
+def controller_columns(rows, layout, state_layout):
+    ctrl = rows[:, layout.ctrl]
+    cols = {"t": rows[:, 0]}
+    for field, count in state_layout.fields:
+        sl = state_layout.slice(field)
+        cols[field] = ctrl[:, sl.start] if count == 1 else ctrl[:, sl]
+    return cols

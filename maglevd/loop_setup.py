@@ -10,7 +10,7 @@ import numpy as np
 from hal.card import Card
 from hal.channels import ChannelMap
 from hal.sim_card import SimCard
-from maglevd.controllers.registry import CONTROLLERS
+from maglevd.controllers.registry import controller_module, make_arrays
 from maglevd.kinematics import geometry
 from maglevd.sample_row import RowLayout
 
@@ -18,7 +18,7 @@ from maglevd.sample_row import RowLayout
 @dataclass
 class Loop:
     card: Card
-    controller: object      # module with step(...) and make_arrays(config)
+    controller: object      # module with step(...), GAINS, STATE (maglevd.controllers)
     io: tuple
     ctrl: tuple
     buf: tuple
@@ -44,9 +44,10 @@ def make_card(config):
 def make_loop(config, card):
     """Buffers and arrays of the cycle around an opened card."""
     ch = card.channels
-    controller = CONTROLLERS[config["controller"]["type"]]
+    controller = controller_module(config)
     io = (ch.converter(), ch.adc_zero_v, ch.adc_scale, geometry(config["kinematics"]))
     buf = (np.zeros(ch.n_adc, np.int32), np.zeros(ch.n_adc), np.zeros(5), np.zeros(ch.n_dac),
            np.zeros(ch.n_dac, np.int32), np.zeros(card.n_aux))
-    return Loop(card, controller, io, controller.make_arrays(config), buf,
-                RowLayout(ch.n_adc, ch.n_dac, card.n_aux), config["loop"]["rate_hz"])
+    gains, state = make_arrays(config, controller)
+    return Loop(card, controller, io, (gains, state), buf,
+                RowLayout(ch.n_adc, ch.n_dac, card.n_aux, controller.STATE.size), config["loop"]["rate_hz"])

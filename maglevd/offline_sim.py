@@ -41,7 +41,9 @@ def run_sim(config, duration_s, out_path, progress=True):
     card.open()
     loop = make_loop(config, card)
     read_adc, write_dac, control = loop.kernels
-    log = SampleLog(out_path, loop.layout, card.channels, rate, with_truth=True,
+    module = loop.controller
+    logged = (module.__name__.rsplit(".", 1)[-1], module.STATE) if getattr(module, "LOGGED_STATE", True) else None
+    log = SampleLog(out_path, loop.layout, card.channels, rate, with_truth=True, controller=logged,
                     compression=config["log"]["compression"])
     done, interrupted = 0, False
     bar = Progress(duration_s) if progress else None

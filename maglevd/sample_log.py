@@ -14,19 +14,28 @@ import numpy as np
 
 from maglevd import __version__
 from maglevd.log_format import (
-    EVENT_SCHEMA, FORMAT_VERSION, TRUTH_MESSAGE, log_time_ns, sample_columns, sample_message, truth_columns,
+    EVENT_SCHEMA, FORMAT_VERSION, TRUTH_MESSAGE, controller_columns, controller_message, controller_topic,
+    log_time_ns, sample_columns, sample_message, truth_columns,
 )
 from maglevd.mcap_log.writer import McapLogWriter
 
 
 class SampleLog:
-    def __init__(self, path, layout, channels, rate_hz, with_truth, compression="zstd", queue_blocks=4):
+    def __init__(self, path, layout, channels, rate_hz, with_truth, controller=None, compression="zstd",
+                 queue_blocks=4):
+        """controller: (name, STATE layout) to log its state on /maglev/controller/<name>, or None."""
         self.layout = layout
         self.rate_hz = rate_hz
         self.writer = McapLogWriter(path, compression=compression, library=f"maglevd {__version__}",
                                     profile="maglevd")
         self.ch_sample = self.writer.register_proto("/maglev/sample", sample_message(channels.n_adc, channels.n_dac))
         self.ch_truth = self.writer.register_proto("/sim/truth", TRUTH_MESSAGE) if with_truth else None
+        self.controller = controller
+        self.ch_controller = None
+        if controller is not None:
+            name, state_layout = controller
+            self.ch_controller = self.writer.register_proto(controller_topic(name),
+                                                            controller_message(name, state_layout))
         self.ch_event = self.writer.register_json("/maglev/event", "maglevd.Event", EVENT_SCHEMA)
         self.samples_written = 0
         self._lock = threading.Lock()       # the writer is used by both threads
@@ -67,6 +76,8 @@ class SampleLog:
                 cols = {self.ch_sample: sample_columns(rows, self.layout)}
                 if self.ch_truth is not None:
                     cols[self.ch_truth] = truth_columns(rows, self.layout)
+                if self.ch_controller is not None:
+                    cols[self.ch_controller] = controller_columns(rows, self.layout, self.controller[1])
                 t_ns = log_time_ns(rows[:, 1].astype(np.int64), self.rate_hz)
                 with self._lock:
                     self.writer.write_block(t_ns, cols)

@@ -1,17 +1,19 @@
 """Column layout of one loop sample, as the loop writes it into float64 rows.
 
-    t, seq, adc[n_adc], dac[n_dac], pose[5], i[5], aux[n_aux]
+    t, seq, adc[n_adc], dac[n_dac], pose[5], i[5], aux[n_aux], ctrl[n_ctrl]
 Codes are exact integers in float64.  The logger turns rows into
-/maglev/sample (and /sim/truth from aux) messages.
+/maglev/sample, /sim/truth (from aux) and /maglev/controller (the controller's
+state after the sample) messages.
 """
 T, SEQ = 0, 1
 
 
 class RowLayout:
-    def __init__(self, n_adc, n_dac, n_aux):
+    def __init__(self, n_adc, n_dac, n_aux, n_ctrl):
         self.adc = slice(2, 2 + n_adc)
         self.dac = slice(self.adc.stop, self.adc.stop + n_dac)
         self.pose = slice(self.dac.stop, self.dac.stop + 5)
         self.i = slice(self.pose.stop, self.pose.stop + 5)
         self.aux = slice(self.i.stop, self.i.stop + n_aux)
-        self.width = self.aux.stop
+        self.ctrl = slice(self.aux.stop, self.aux.stop + n_ctrl)
+        self.width = self.ctrl.stop

@@ -28,12 +28,100 @@ def _pos(default, unit, doc, **kw):
 
 POSE = ("X", "theta", "Z", "phi", "psi")
 
+# Controller defaults from scripts/design_gains.py on the nominal plant (60 Hz,
+# zeta 0.7, beta 1 pole placement; the adaptive initial estimates are the model)
+NOMINAL_R = [47.09, 47.09, 16.03, 8.017, 8.017]
+NOMINAL_L = [0.03234, 0.03234, 0.007503, 0.003752, 0.003752]
+PID_KP = [14577.0, 2281.3, 5.6858e5, 27113.0, 57698.0]
+PID_KI = [2.2825e6, 3.5791e5, 8.9596e7, 4.2733e6, 9.0796e6]
+PID_KD = [38.544, 6.044, 1513.0, 72.163, 153.33]
+NAIVE_KP = [10532.0, 2.3039e5, 10532.0, 1.7868e5, 1.8594e5]
+NAIVE_KI = [1.6508e6, 3.6308e7, 1.6508e6, 2.8138e7, 2.9282e7]
+NAIVE_KD = [27.877, 613.13, 27.877, 475.17, 494.49]
+ADAPTIVE_INITIAL = {
+    "a11": 45.916, "b11": 0.042601, "v1": 0.0, "a22": 2.7549, "b22": 0.00668, "v2": 0.0,
+    "DA_Z": 1802.4, "DA_phi": 92.14, "DA_psi": 104.49, "DB_Z": 1.6722, "DB_phi": 0.079757, "DB_psi": 0.16946,
+    "v3": 0.0, "v4": 0.0, "v5": 0.0,
+    "a31": 0.0, "a32": 0.0, "a41": -234.35, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
+    "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
+}
+ADAPTIVE_GAMMA = {
+    "a11": 1e5, "b11": 0.01, "v1": 250.0, "a22": 1e3, "b22": 1e-3, "v2": 40.0,
+    "DA_Z": 1e6, "DA_phi": 1e4, "DA_psi": 1e4, "DB_Z": 1.0, "DB_phi": 0.05, "DB_psi": 0.1,
+    "v3": 1e4, "v4": 600.0, "v5": 1200.0,
+    "a31": 0.0, "a32": 0.0, "a41": 1e4, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
+    "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
+}
+
 SCHEMA = {
     "loop": {
         "rate_hz": Param(20000.0, "float", "Hz", "control loop rate", gt=0.0, max=100000.0),
     },
     "controller": {
-        "type": Param("none", "str", "", "controller kernel", choices=("none",)),
+        "type": Param("none", "str", "", "controller kernel", choices=("none", "pid", "adaptive")),
+        "partition": Param("kinematic", "str", "", "pid: modal loops (kinematic) or sensor-nearest-coil loops "
+                           "(naive), paper 001", choices=("kinematic", "naive")),
+        "velocity_filter": {
+            "frequency_hz": _pos(1000.0, "Hz", "natural frequency of the pose-rate filter"),
+            "damping": _pos(0.7, "", "damping ratio of the pose-rate filter"),
+        },
+        "current_loop": {
+            "bandwidth_hz": _pos(1000.0, "Hz", "closed-loop bandwidth of each coil's PI"),
+            "coil_resistance": Param(NOMINAL_R, "floats", "ohm", "the loop's model of R (I1 I2 IA IC ID)",
+                                     length=5, gt=0.0),
+            "coil_inductance": Param(NOMINAL_L, "floats", "H", "the loop's model of L", length=5, gt=0.0),
+            "amplifier_gain": _pos(5.0, "V/V", "the loop's model of K_A"),
+            "clamp_v": _pos(9.0, "V", "amplifier input limit the loop respects"),
+            "current_limit": Param([0.9, 0.9, 2.7, 5.4, 5.4], "floats", "A", "coil current command limits",
+                                   length=5, gt=0.0),
+        },
+        "reference": {name: Param(0.0, "float", "rad" if name in ("theta", "phi", "psi") else "m",
+                                  "reference pose", min=-2e-3, max=2e-3) for name in POSE},
+        "excitation": {
+            "dof": Param("none", "str", "", "DOF the reference excitation is added to", choices=("none",) + POSE),
+            "kind": Param("chirp", "str", "", "linear chirp f0->f1, or sine at f0", choices=("chirp", "sine")),
+            "amplitude": Param(1.0e-5, "float", "m or rad", "", min=0.0, max=1e-3),
+            "f0_hz": _pos(1.0, "Hz", ""),
+            "f1_hz": _pos(500.0, "Hz", ""),
+            "start": Param(0.2, "float", "s", "", min=0.0),
+            "duration": _pos(2.0, "s", ""),
+        },
+        "pid": {
+            "kinematic": {       # modal loops; u in paper 000's modal amperes per m or rad
+                "kp": Param(PID_KP, "floats", "A/m, A/rad", "X theta Z phi psi", length=5, min=0.0),
+                "ki": Param(PID_KI, "floats", "A/(m s)", "", length=5, min=0.0),
+                "kd": Param(PID_KD, "floats", "A s/m", "", length=5, min=0.0),
+                "z_max": Param([1.0, 1.0, 8.0, 4.0, 4.0], "floats", "A", "integrator limits", length=5, min=0.0),
+            },
+            "naive": {           # sensor j -> nearest coil, A per m of sensor reading
+                "kp": Param(NAIVE_KP, "floats", "A/m", "sensors 1..5", length=5, min=0.0),
+                "ki": Param(NAIVE_KI, "floats", "A/(m s)", "", length=5, min=0.0),
+                "kd": Param(NAIVE_KD, "floats", "A s/m", "", length=5, min=0.0),
+                "z_max": Param([0.5, 2.0, 0.5, 2.0, 4.0], "floats", "A", "integrator limits", length=5, min=0.0),
+            },
+            "bang_bang": {
+                "enabled": Param(False, "bool", "", "paper 001's hybrid: full effort beyond the threshold"),
+                "threshold": Param([3e-4, 5e-3, 3e-4, 5e-3, 5e-3], "floats", "m, rad", "", length=5, gt=0.0),
+                "level": Param([1.5, 1.5, 12.0, 8.0, 8.0], "floats", "A", "modal command", length=5, min=0.0),
+            },
+        },
+        "adaptive": {
+            "lambda_x": _pos(200.0, "1/s", "eq. 3.9 (paper: lambda1 = 100)"),
+            "lambda_theta": _pos(200.0, "1/s", "eq. 3.9 for theta (paper: lambda2 = 80)"),
+            "gp": Param([37500.0, 37500.0, 37500.0], "floats", "1/s^2", "G_P, eq. 3.13 (paper: 300 200 200)",
+                        length=3, gt=0.0),
+            "gd": Param([400.0, 400.0, 400.0], "floats", "1/s", "G_D (paper: 30 20 20)", length=3, gt=0.0),
+            "projection": Param(0.1, "float", "", "floor of b_hat, D_B_hat as a fraction of the initial "
+                                "value; 0 = the paper's unprojected laws", min=0.0, max=1.0),
+            "sigma": Param(0.0, "float", "1/s", "sigma-modification leak towards the initial estimates; "
+                           "0 = off", min=0.0),
+            "dead_zone": Param([0.0] * 5, "floats", "m/s, rad/s", "no adaptation while |s| is below", length=5,
+                               min=0.0),
+            "gamma": {name: Param(value, "float", "", "adaptation gain", min=0.0)
+                      for name, value in ADAPTIVE_GAMMA.items()},
+            "initial": {name: Param(value, "float", "", "initial estimate (the nominal model)")
+                        for name, value in ADAPTIVE_INITIAL.items()},
+        },
     },
     "kinematics": {
         "sensor_as": _pos(0.070, "m", "sensor x position the pose estimate assumes (paper 001 eq. 11)"),

@@ -1,6 +1,55 @@
-"""Controller kernels by `controller.type`."""
-from maglevd.controllers import zero_current
+"""Controller kernels by `controller.type` (and `controller.partition` for pid),
+and the gain and state arrays they run on."""
+import math
 
-CONTROLLERS = {
-    "none": zero_current,
-}
+import numpy as np
+
+from maglevd.controllers import adaptive, pid_kinematic, pid_naive, zero_current
+from maglevd.controllers.layout import COMMON_GAINS
+from sim_plant.layout import DOF_NAMES
+
+
+def controller_module(config):
+    kind = config["controller"]["type"]
+    if kind == "none":
+        return zero_current
+    if kind == "adaptive":
+        return adaptive
+    if kind == "pid":
+        return pid_kinematic if config["controller"]["partition"] == "kinematic" else pid_naive
+    raise ValueError(f"controller.type: unknown controller {kind!r}")
+
+
+def _fill_common(config, gains):
+    c = config["controller"]
+    g = lambda name: gains[COMMON_GAINS.slice(name)]   # noqa: E731
+    g("dt")[:] = 1.0 / config["loop"]["rate_hz"]
+    g("vel_w")[:] = 2 * math.pi * c["velocity_filter"]["frequency_hz"]
+    g("vel_zeta")[:] = c["velocity_filter"]["damping"]
+    cl = c["current_loop"]
+    wc = 2 * math.pi * cl["bandwidth_hz"]
+    r, ind, k_a = np.array(cl["coil_resistance"]), np.array(cl["coil_inductance"]), cl["amplifier_gain"]
+    g("cur_kp")[:] = ind * wc / k_a            # the PI zero cancels the coil pole R/L
+    g("cur_ki")[:] = r * wc / k_a
+    g("cur_ff")[:] = r / k_a
+    g("v_clamp")[:] = cl["clamp_v"]
+    g("i_max")[:] = cl["current_limit"]
+    g("ref")[:] = [c["reference"][n] for n in DOF_NAMES]
+    exc = c["excitation"]
+    dof = -1 if exc["dof"] == "none" else DOF_NAMES.index(exc["dof"])
+    g("exc")[:] = (dof, 1 if exc["kind"] == "chirp" else 2, exc["amplitude"], exc["f0_hz"], exc["f1_hz"],
+                   exc["start"], exc["duration"])
+
+
+def make_arrays(config, module):
+    """(gains, state) for the controller module, from the validated config."""
+    gains = np.zeros(module.GAINS.size)
+    if module is zero_current:
+        gains[0] = 1.0 / config["loop"]["rate_hz"]
+    else:
+        _fill_common(config, gains)
+    module.fill_gains(config, gains)
+    state = np.zeros(module.STATE.size)
+    if hasattr(module, "init_state"):
+        module.init_state(gains, state)
+    return gains, state

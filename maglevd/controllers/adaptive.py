@@ -1,0 +1,57 @@
+"""`controller.type: adaptive` — paper 000's adaptive controller (adaptive_law)
+between the shared stages: reference and pose rates, then the modal command
+through eq. 3.1-3.2 to the current loops."""
+import math
+
+from numba import njit
+
+from maglevd.controllers.adaptive_law import ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
+from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
+from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal
+
+GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST)])
+# the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
+STATE = COMMON_STATE.extend([("lateral", 6), ("d_a", 3), ("d_b", 3), ("v_hat", 3), ("d_c", 12), ("s", 5)])
+G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
+S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
+G_DT = COMMON_GAINS.offset("dt")
+
+
+@njit(cache=True, nogil=True)
+def step(t, pose, coil_currents, gains, state, amp_volts):
+    begin(t, pose, gains, state)
+    adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
+                 gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
+                 state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5])
+    finish_modal(coil_currents, gains, state, amp_volts)
+
+
+def lam1(gp, gd):
+    """Lam1: the slower root of s^2 + gd s + gp (eq. 3.15).  The paper asks for
+    real roots; when they are complex (as with its own G_P, G_D) the real part
+    gd / 2 is used and `real_roots` is False."""
+    disc = gd * gd - 4.0 * gp
+    if disc >= 0.0:
+        return 0.5 * (gd - math.sqrt(disc)), True
+    return 0.5 * gd, False
+
+
+def fill_gains(config, gains):
+    a = config["controller"]["adaptive"]
+    law = gains[GAINS.slice("law")]
+    law[0:2] = (a["lambda_x"], a["lambda_theta"])
+    law[2:5] = a["gp"]
+    law[5:8] = a["gd"]
+    law[8:11] = [lam1(gp, gd)[0] for gp, gd in zip(a["gp"], a["gd"])]
+    law[11] = a["projection"]
+    law[12] = a["sigma"]
+    law[13:18] = a["dead_zone"]
+    gamma = gains[GAINS.slice("gamma")]
+    initial = gains[GAINS.slice("initial")]
+    for k, name in enumerate(ESTIMATE_NAMES):
+        gamma[k] = a["gamma"][name]
+        initial[k] = a["initial"][name]
+
+
+def init_state(gains, state):
+    state[S_EST:S_EST + N_EST] = gains[GAINS.slice("initial")]

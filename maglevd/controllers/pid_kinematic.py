@@ -1,0 +1,42 @@
+"""`controller.type: pid`, `partition: kinematic` — paper 001's second partition.
+
+Five SISO PID loops on the modal coordinates X, theta, Z, phi, psi (the pose
+from the kinematics, paper 001 eq. 13), each commanding its modal input
+u1..u5 (paper 000 eq. 3.1-3.2), which the kinematics decouple.
+"""
+import numpy as np
+from numba import njit
+
+from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
+from maglevd.controllers.pid_law import pid_update
+from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal
+
+GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
+                             ("bang_level", 5)])
+STATE = COMMON_STATE.extend([("integrator", 5)])
+G_KP, G_KI, G_KD, G_ZMAX = GAINS.offset("kp"), GAINS.offset("ki"), GAINS.offset("kd"), GAINS.offset("z_max")
+G_BANG_T, G_BANG_L = GAINS.offset("bang_threshold"), GAINS.offset("bang_level")
+S_INTEGRATOR = STATE.offset("integrator")
+G_DT = COMMON_GAINS.offset("dt")
+
+
+@njit(cache=True, nogil=True)
+def step(t, pose, coil_currents, gains, state, amp_volts):
+    begin(t, pose, gains, state)
+    dt = gains[G_DT]
+    for d in range(5):
+        e = state[S_REF + d] - pose[d]
+        state[S_U + d] = pid_update(e, -state[S_VEL + d], gains[G_KP + d], gains[G_KI + d], gains[G_KD + d],
+                                    gains[G_ZMAX + d], dt, state, S_INTEGRATOR + d, gains[G_BANG_T + d],
+                                    gains[G_BANG_L + d])
+    finish_modal(coil_currents, gains, state, amp_volts)
+
+
+def fill_gains(config, gains):
+    pid = config["controller"]["pid"]["kinematic"]
+    for name in ("kp", "ki", "kd", "z_max"):
+        gains[GAINS.slice(name)] = pid[name]
+    bang = config["controller"]["pid"]["bang_bang"]
+    if bang["enabled"]:
+        gains[GAINS.slice("bang_threshold")] = bang["threshold"]
+        gains[GAINS.slice("bang_level")] = bang["level"]

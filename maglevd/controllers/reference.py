@@ -1,0 +1,29 @@
+"""Reference pose: fixed offsets plus an optional excitation on one DOF.
+
+Excitation (for closed-loop frequency responses): kind 1 = linear chirp from
+f0 to f1 Hz over the duration, kind 2 = sine at f0; dof 0..4, -1 = none.
+"""
+import math
+
+from numba import njit
+
+EXC_DOF, EXC_KIND, EXC_AMP, EXC_F0, EXC_F1, EXC_START, EXC_DURATION = range(7)
+CHIRP, SINE = 1, 2
+
+
+@njit(cache=True, nogil=True)
+def reference(t, ref0, exc, ref):
+    for i in range(5):
+        ref[i] = ref0[i]
+    dof = int(exc[EXC_DOF])
+    if dof < 0:
+        return
+    tau = t - exc[EXC_START]
+    if tau < 0.0 or tau > exc[EXC_DURATION]:
+        return
+    f0, f1 = exc[EXC_F0], exc[EXC_F1]
+    if int(exc[EXC_KIND]) == CHIRP:
+        phase = 2.0 * math.pi * (f0 * tau + 0.5 * (f1 - f0) / exc[EXC_DURATION] * tau * tau)
+    else:
+        phase = 2.0 * math.pi * f0 * tau
+    ref[dof] += exc[EXC_AMP] * math.sin(phase)
