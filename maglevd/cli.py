@@ -65,6 +65,17 @@ def cmd_config(args):
     return 0
 
 
+def cmd_report(args):
+    from maglevd.log_reader import LogError
+    from maglevd.report import analyse, format_text, report_json
+    try:
+        rep = analyse(args.file, truth=args.truth, steady_fraction=args.steady_fraction)
+    except (LogError, ValueError) as e:
+        return _fail(e)
+    print(report_json(rep) if args.json else format_text(rep))
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="maglevd", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -77,6 +88,12 @@ def build_parser():
     p.add_argument("--seed", type=int, help="sim.seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sim)
+    p = sub.add_parser("report", help="settling, overshoot, resolution, currents and bandwidth from a log")
+    p.add_argument("file", help="MCAP log")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--truth", action="store_true", help="use the simulator's true pose (/sim/truth)")
+    p.add_argument("--steady-fraction", type=float, default=0.25, help="last fraction of the run taken as steady state")
+    p.set_defaults(func=cmd_report)
     p = sub.add_parser("config", help="print the effective configuration (defaults + file + --set), validated")
     p.add_argument("--config", required=True)
     p.add_argument("--set", action="append", metavar="KEY=VALUE")

@@ -28,16 +28,17 @@ def _pos(default, unit, doc, **kw):
 
 POSE = ("X", "theta", "Z", "phi", "psi")
 
-# Controller defaults from scripts/design_gains.py on the nominal plant (60 Hz,
-# zeta 0.7, beta 1 pole placement; the adaptive initial estimates are the model)
+# Controller defaults from scripts/design_gains.py on the nominal plant
+# (--f-pid 60 --zeta 1.0 --beta 0.3 pole placement; the adaptive initial
+# estimates are the model)
 NOMINAL_R = [47.09, 47.09, 16.03, 8.017, 8.017]
 NOMINAL_L = [0.03234, 0.03234, 0.007503, 0.003752, 0.003752]
-PID_KP = [14577.0, 2281.3, 5.6858e5, 27113.0, 57698.0]
-PID_KI = [2.2825e6, 3.5791e5, 8.9596e7, 4.2733e6, 9.0796e6]
-PID_KD = [38.544, 6.044, 1513.0, 72.163, 153.33]
-NAIVE_KP = [10532.0, 2.3039e5, 10532.0, 1.7868e5, 1.8594e5]
-NAIVE_KI = [1.6508e6, 3.6308e7, 1.6508e6, 2.8138e7, 2.9282e7]
-NAIVE_KD = [27.877, 613.13, 27.877, 475.17, 494.49]
+PID_KP = [9733.2, 1521.8, 3.7846e+05, 18044, 38430]
+PID_KI = [6.8475e+05, 1.0737e+05, 2.6879e+07, 1.282e+06, 2.7239e+06]
+PID_KD = [36.938, 5.7921, 1450, 69.156, 146.94]
+NAIVE_KP = [7029.3, 1.5334e+05, 7029.3, 1.1897e+05, 1.238e+05]
+NAIVE_KI = [4.9525e+05, 1.0892e+07, 4.9525e+05, 8.4415e+06, 8.7847e+06]
+NAIVE_KD = [26.716, 587.59, 26.716, 455.37, 473.89]
 ADAPTIVE_INITIAL = {
     "a11": 45.916, "b11": 0.042601, "v1": 0.0, "a22": 2.7549, "b22": 0.00668, "v2": 0.0,
     "DA_Z": 1802.4, "DA_phi": 92.14, "DA_psi": 104.49, "DB_Z": 1.6722, "DB_phi": 0.079757, "DB_psi": 0.16946,
@@ -45,11 +46,11 @@ ADAPTIVE_INITIAL = {
     "a31": 0.0, "a32": 0.0, "a41": -234.35, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
     "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
 }
-ADAPTIVE_GAMMA = {
-    "a11": 1e5, "b11": 0.01, "v1": 250.0, "a22": 1e3, "b22": 1e-3, "v2": 40.0,
-    "DA_Z": 1e6, "DA_phi": 1e4, "DA_psi": 1e4, "DB_Z": 1.0, "DB_phi": 0.05, "DB_psi": 0.1,
-    "v3": 1e4, "v4": 600.0, "v5": 1200.0,
-    "a31": 0.0, "a32": 0.0, "a41": 1e4, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
+ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), see the issue notes
+    "a11": 1e3, "b11": 1e-4, "v1": 25.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
+    "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
+    "v3": 1e4, "v4": 60.0, "v5": 120.0,
+    "a31": 0.0, "a32": 0.0, "a41": 100.0, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
     "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
 }
 

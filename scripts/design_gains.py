@@ -5,7 +5,7 @@ its operating point (sim_plant.linearize), read off the modal mass, stiffness
 and input gain of each DOF, and place the poles.  Prints YAML for the
 `controller:` section; the defaults in maglevd/schema.py came from this.
 
-    python scripts/design_gains.py [--f-pid 60] [--zeta 0.7] [--beta 1.0]
+    python scripts/design_gains.py [--f-pid 60] [--zeta 1.0] [--beta 0.3]
 
 PID (paper 001, pole placement): for m y'' = k y + g u with
 u = kp e + ki int(e) + kd e', the closed loop is placed at
@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from maglevd.config import defaults                         # noqa: E402
-from maglevd.kinematics import currents_from_modal, gaps_from_pose, geometry, pose_from_gaps  # noqa: E402
+from maglevd.kinematics import currents_from_modal, gaps_from_pose, geometry  # noqa: E402
 from maglevd.controllers.pid_naive import PAIRING           # noqa: E402
 from sim_plant import layout as L                           # noqa: E402
 from sim_plant.build import build_stage                     # noqa: E402
@@ -71,8 +71,8 @@ def naive_models(config, accel_per_pose, accel_per_amp):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--f-pid", type=float, default=60.0, help="Hz, PID closed-loop pole frequency")
-    ap.add_argument("--zeta", type=float, default=0.7)
-    ap.add_argument("--beta", type=float, default=1.0)
+    ap.add_argument("--zeta", type=float, default=1.0)
+    ap.add_argument("--beta", type=float, default=0.3)
     a = ap.parse_args()
     config = defaults()
     inertia, kq, b_amp, b_u = modal_model(config)

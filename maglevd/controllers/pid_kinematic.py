@@ -4,7 +4,6 @@ Five SISO PID loops on the modal coordinates X, theta, Z, phi, psi (the pose
 from the kinematics, paper 001 eq. 13), each commanding its modal input
 u1..u5 (paper 000 eq. 3.1-3.2), which the kinematics decouple.
 """
-import numpy as np
 from numba import njit
 
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE

@@ -6,7 +6,6 @@ sensors at the front and rear stabilizers), h4 -> IA, h5 -> IC, h2 -> ID
 (the vertical sensors at the levitators nearest them).  Tuned one by one they
 are stable; together the coils' cross-coupling spoils them, as paper 001 found.
 """
-import numpy as np
 from numba import njit
 
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE

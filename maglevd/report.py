@@ -1,0 +1,101 @@
+"""`maglevd report FILE.mcap`: settling, overshoot, resolution per DOF, peak
+currents and voltages, time at the clamp, and (with an excitation in the run)
+the closed-loop frequency response and its -3 dB bandwidth."""
+import json
+
+import numpy as np
+
+from maglevd import metrics
+from maglevd.log_reader import Log
+from sim_plant.layout import COIL_NAMES, DOF_NAMES
+
+ANGLES = ("theta", "phi", "psi")
+
+
+def analyse(path, truth=False, steady_fraction=0.25):
+    """The report as a dict (SI units)."""
+    with Log(path) as log:
+        sample = log.columns("/maglev/sample")
+        pose_src = log.columns("/sim/truth") if truth else sample
+        ctrl = log.columns(log.controller_topic) if log.has(log.controller_topic) else None
+        config, rate = log.config, log.rate_hz
+    t = sample["t"]
+    if len(t) < 10:
+        raise ValueError(f"{path}: only {len(t)} samples, too few to analyse")
+    steady = slice(int(len(t) * (1 - steady_fraction)), len(t))
+    out = {"file": str(path), "samples": int(len(t)), "duration_s": float(t[-1] - t[0] + 1 / rate),
+           "rate_hz": rate, "controller": config["controller"]["type"], "pose_source": "truth" if truth else "measured",
+           "steady_window_s": [float(t[steady.start]), float(t[-1])], "dof": {}, "coils": {}}
+    if config["controller"]["type"] == "pid":
+        out["partition"] = config["controller"]["partition"]
+    for k, name in enumerate(DOF_NAMES):
+        y = pose_src[name]
+        r = ctrl["ref"][:, k] if ctrl is not None else np.zeros_like(y)
+        e = y - r
+        abs_os, pct_os = metrics.overshoot(e)
+        resolution = metrics.rms(e[steady] - np.mean(e[steady]))
+        # a DOF that starts within ten times its noise has no transient to measure
+        excited = abs(e[0]) > 10 * resolution
+        nan = float("nan")
+        out["dof"][name] = {
+            "initial_error": float(e[0]),
+            "settling_2pct_s": metrics.settling_time(t, e, 0.02) if excited else nan,
+            "settling_5pct_s": metrics.settling_time(t, e, 0.05) if excited else nan,
+            "overshoot": abs_os if excited else nan, "overshoot_pct": pct_os if excited else nan,
+            "resolution_rms": resolution,
+            "steady_mean": float(np.mean(e[steady])),
+        }
+    dac_v = sample["dac"] * config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
+    clamp = config["controller"]["current_loop"]["clamp_v"]
+    lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
+    for c, name in enumerate(COIL_NAMES):
+        out["coils"][name] = {"peak_current_A": float(np.max(np.abs(sample["i"][:, c]))),
+                              "peak_voltage_V": float(np.max(np.abs(dac_v[:, c]))),
+                              "time_at_clamp_s": float(np.sum(np.abs(dac_v[:, c]) >= clamp - lsb) / rate)}
+    exc = config["controller"]["excitation"]
+    if exc["dof"] != "none" and ctrl is not None:
+        k = DOF_NAMES.index(exc["dof"])
+        window = (t >= exc["start"]) & (t <= exc["start"] + exc["duration"])
+        f, mag, phase, coh = metrics.frequency_response(ctrl["ref"][window, k], pose_src[exc["dof"]][window], rate)
+        f_lo, f_hi = exc["f0_hz"], exc["f1_hz"] if exc["kind"] == "chirp" else exc["f0_hz"]
+        band = (f >= f_lo) & (f <= f_hi)
+        out["frequency_response"] = {
+            "dof": exc["dof"], "bandwidth_3db_hz": metrics.bandwidth_3db(f, mag, coh, f_lo, f_hi),
+            "f_hz": f[band].tolist(), "magnitude": mag[band].tolist(), "phase_deg": phase[band].tolist(),
+            "coherence": coh[band].tolist()}
+    return out
+
+
+def _fmt(name, v):
+    """mm or mrad, as paper 000 Table II."""
+    if v != v:      # NaN
+        return "      n/a"
+    return f"{v * 1e3:9.4f}"
+
+
+def format_text(rep):
+    lines = [f"{rep['file']}: {rep['samples']} samples at {rep['rate_hz']:.0f} Hz, controller "
+             f"{rep['controller']}{' (' + rep['partition'] + ')' if 'partition' in rep else ''}, "
+             f"{rep['pose_source']} pose; steady state from {rep['steady_window_s'][0]:.3f} s",
+             "DOF      unit   initial   settle2%  settle5%  overshoot  over%   resolution(rms)",
+             ]
+    for name, d in rep["dof"].items():
+        unit = "mrad" if name in ANGLES else "mm"
+        s2 = "n/a" if d["settling_2pct_s"] != d["settling_2pct_s"] else f"{d['settling_2pct_s']:.4f}"
+        s5 = "n/a" if d["settling_5pct_s"] != d["settling_5pct_s"] else f"{d['settling_5pct_s']:.4f}"
+        lines.append(f"{name:7s} {unit:5s} {_fmt(name, d['initial_error'])}  {s2:>8s}  {s5:>8s} "
+                     f"{_fmt(name, d['overshoot'])}  {d['overshoot_pct']:6.1f}  {_fmt(name, d['resolution_rms'])}"
+                     .replace("   nan", "   n/a"))
+    lines.append("coil   peak A   peak V   at clamp (s)")
+    for name, c in rep["coils"].items():
+        lines.append(f"{name:5s} {c['peak_current_A']:7.3f}  {c['peak_voltage_V']:7.3f}  {c['time_at_clamp_s']:8.4f}")
+    fr = rep.get("frequency_response")
+    if fr:
+        bw = fr["bandwidth_3db_hz"]
+        lines.append(f"closed-loop response on {fr['dof']}: -3 dB bandwidth "
+                     f"{'n/a (no crossing in the excited band)' if bw != bw else f'{bw:.1f} Hz'}")
+    return "\n".join(lines)
+
+
+def report_json(rep):
+    return json.dumps(rep, indent=1, allow_nan=True)

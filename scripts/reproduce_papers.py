@@ -1,0 +1,122 @@
+"""Reproduce the papers' figures on the nonlinear simulated stage, side by side.
+
+1. Paper 000 Table II: the transient of Fig. 16 (configs/table2.yaml) and of
+   Fig. 18 with the 250 g payload, for each controller: settling (2 % band of
+   the initial error), overshoot and resolution per DOF.
+2. Paper 001: closed-loop -3 dB bandwidth of each DOF, from a chirp on that
+   DOF's reference (small amplitude, at rest), for the kinematic and the
+   naive partition (and the adaptive controller for comparison).
+
+Every figure goes through the real pipeline: `maglevd sim` logs to MCAP,
+`maglevd report` reads it back.  Settling and overshoot use the simulator's
+true pose (what the carrier did); resolution is the measured pose's rms over
+the last 25 % (what the sensors could show, as on the real stage).
+
+    python scripts/reproduce_papers.py [--quick]
+"""
+import argparse
+import os
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from maglevd.config import apply_override, load          # noqa: E402
+from maglevd.offline_sim import run_sim                    # noqa: E402
+from maglevd.report import analyse                         # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOFS = ("X", "theta", "Z", "phi", "psi")
+PAPER000 = {  # Table II, "hereby developed system": settling s, overshoot (mm | mrad), resolution (mm | mrad)
+    "settling": (0.11, 0.13, 0.13, 0.06, 0.12),
+    "overshoot": (0.1, 0.33, 0.15, 0.19, 0.0),
+    "resolution": (1.4e-3, 0.05, 1.1e-3, 0.05, 0.03),
+}
+PAPER001_BW = (53.15, 50.93, 46.95, 53.63, 41.38)   # Hz, kinematic partition, 2.5 kHz; order not stated
+CONTROLLERS = [
+    ("adaptive", "configs/table2.yaml", {"controller.type": "adaptive"}),
+    ("adaptive, paper gains", "configs/paper000.yaml", {}),
+    ("pid kinematic", "configs/table2.yaml", {"controller.type": "pid", "controller.partition": "kinematic"}),
+    ("pid naive", "configs/table2.yaml", {"controller.type": "pid", "controller.partition": "naive"}),
+]
+CHIRP_AMPLITUDE = {"X": 5e-6, "theta": 5e-5, "Z": 5e-6, "phi": 5e-5, "psi": 5e-5}
+
+
+def _run(config_file, overrides, duration, workdir, name):
+    config = load(os.path.join(REPO, config_file))
+    for key, value in overrides.items():
+        apply_override(config, key, value, "reproduce_papers")
+    path = os.path.join(workdir, name + ".mcap")
+    run_sim(config, duration, path, progress=False)
+    return path
+
+
+def _fmt(v, scale=1e3, width=7, digits=3):
+    return f"{'n/a':>{width}}" if v != v else f"{v * scale:>{width}.{digits}f}"
+
+
+def table2(workdir, duration):
+    print("Paper 000 Table II vs ours (nonlinear plant, 20 kHz).  Units: s | mm or mrad")
+    print("settling = 2 % band; overshoot past zero; resolution = rms of the measured pose, last 25 %")
+    header = "                           " + "".join(f"{d:>22s}" for d in DOFS)
+    print(header)
+    print("                           " + "".join(f"{'settle  over   resol':>22s}" for _ in DOFS))
+    row = "paper 000 (experiment)     "
+    for k in range(5):
+        row += f"  {PAPER000['settling'][k]:6.3f}{PAPER000['overshoot'][k]:6.3f}{PAPER000['resolution'][k]:8.4f}"
+    print(row)
+    results = {}
+    for payload in (0.0, 0.25):
+        for label, cfg, overrides in CONTROLLERS:
+            ov = dict(overrides, **{"plant.payload_mass": payload})
+            name = f"t2_{label.replace(' ', '_').replace(',', '')}_{payload}"
+            path = _run(cfg, ov, duration, workdir, name)
+            truth = analyse(path, truth=True)
+            measured = analyse(path)
+            results[(label, payload)] = (truth, measured)
+            row = f"{label + (' +250 g' if payload else ''):27s}"
+            for d in DOFS:
+                t, m = truth["dof"][d], measured["dof"][d]
+                row += f"  {_fmt(t['settling_2pct_s'], 1, 6)}{_fmt(t['overshoot'], 1e3, 6)}{_fmt(m['resolution_rms'], 1e3, 8, 4)}"
+            print(row)
+    return results
+
+
+def bandwidths(workdir, duration):
+    print()
+    print("Paper 001 closed-loop -3 dB bandwidth (Hz) vs ours: chirp 1-1000 Hz on each DOF's reference")
+    print(f"{'':27s}" + "".join(f"{d:>9s}" for d in DOFS))
+    print(f"{'paper 001 kinematic 2.5kHz':27s}" + "".join(f"{b:9.2f}" for b in PAPER001_BW) + "   (DOF order not stated)")
+    print(f"{'paper 001 naive':27s}" + f"{'':>9s}" * 2 + "  2.7 Hz on the sensor 3 loop; 66 Hz on sensor 1")
+    out = {}
+    for label, partition_over in (("pid kinematic", {"controller.type": "pid", "controller.partition": "kinematic"}),
+                                  ("pid naive", {"controller.type": "pid", "controller.partition": "naive"}),
+                                  ("adaptive", {"controller.type": "adaptive"})):
+        row = f"{label:27s}"
+        for d in DOFS:
+            ov = dict(partition_over)
+            ov.update({"controller.excitation.dof": d, "controller.excitation.kind": "chirp",
+                       "controller.excitation.amplitude": CHIRP_AMPLITUDE[d], "controller.excitation.f0_hz": 1.0,
+                       "controller.excitation.f1_hz": 1000.0, "controller.excitation.start": 0.1,
+                       "controller.excitation.duration": duration - 0.1})
+            for dd in DOFS:
+                ov[f"plant.initial.{dd}"] = 0.0
+            path = _run("configs/default.yaml", ov, duration, workdir, f"bw_{label.replace(' ', '_')}_{d}")
+            fr = analyse(path, truth=True)["frequency_response"]
+            out[(label, d)] = fr["bandwidth_3db_hz"]
+            row += f"{_fmt(fr['bandwidth_3db_hz'], 1, 9, 1)}"
+        print(row)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="shorter runs")
+    a = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        table2(d, 0.4 if a.quick else 0.8)
+        bandwidths(d, 1.2 if a.quick else 2.1)
+
+
+if __name__ == "__main__":
+    main()
