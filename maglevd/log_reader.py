@@ -7,7 +7,6 @@ mismatched file is refused with a clear LogError rather than misread.
 """
 import json
 
-import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
