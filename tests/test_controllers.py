@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from maglevd.config import ConfigError, apply_override, defaults, load
+from maglevd.config import ConfigError, defaults, load
 from maglevd.controllers import adaptive
 from maglevd.controllers.adaptive_law import (
-    EST_DA, EST_DB, EST_DC, EST_V, N_EST, N_LAW, adaptive_law,
+    EST_DA, EST_DB, EST_DC, EST_V, N_EST, adaptive_law,
 )
 from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.registry import make_arrays
