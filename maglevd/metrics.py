@@ -36,8 +36,8 @@ def frequency_response(r, y, rate_hz, segment=None):
     """Closed-loop response H = Pyr / Prr and coherence by Welch averaging (Hann
     window, 50 % overlap).  Returns (f, |H|, phase (deg), coherence)."""
     n = len(r)
-    if segment is None:
-        segment = int(min(n, max(256, 2 ** int(np.log2(rate_hz / 2.0)))))     # ~0.5 Hz resolution
+    if segment is None:     # about a quarter of the record: 6-7 averages, fine low-frequency bins
+        segment = int(min(n, max(256, 2 ** int(np.log2(n / 4)))))
     w = np.hanning(segment)
     step = segment // 2
     prr = pyy = pyr = 0.0

@@ -80,7 +80,7 @@ SCHEMA = {
                                   "reference pose", min=-2e-3, max=2e-3) for name in POSE},
         "excitation": {
             "dof": Param("none", "str", "", "DOF the reference excitation is added to", choices=("none",) + POSE),
-            "kind": Param("chirp", "str", "", "linear chirp f0->f1, or sine at f0", choices=("chirp", "sine")),
+            "kind": Param("chirp", "str", "", "logarithmic chirp f0->f1, or sine at f0", choices=("chirp", "sine")),
             "amplitude": Param(1.0e-5, "float", "m or rad", "", min=0.0, max=1e-3),
             "f0_hz": _pos(1.0, "Hz", ""),
             "f1_hz": _pos(500.0, "Hz", ""),

@@ -83,20 +83,21 @@ def main():
     for i, n in enumerate(L.DOF_NAMES):
         print(f"#   {n:6s} m={inertia[i]:.5g} k={k[i]:.5g} g={g[i]:.5g}")
     gains = [place(inertia[i], k[i], g[i], w, a.zeta, a.beta) for i in range(5)]
-    print("pid:\n  kinematic:")
+    print(f"# pole placement at {a.f_pid} Hz, zeta {a.zeta}, beta {a.beta}")
+    print("controller:\n  pid:\n    kinematic:")
     for j, name in enumerate(("kp", "ki", "kd")):
-        print(f"    {name}: [{', '.join(f'{gg[j]:.5g}' for gg in gains)}]")
+        print(f"      {name}: [{', '.join(f'{gg[j]:.5g}' for gg in gains)}]")
     naive = naive_models(config, kq, b_amp)
     ng = [place(1.0, ah, bh, w, a.zeta, a.beta) for ah, bh in naive]
-    print("  naive:")
+    print("    naive:")
     for j, name in enumerate(("kp", "ki", "kd")):
-        print(f"    {name}: [{', '.join(f'{gg[j]:.5g}' for gg in ng)}]")
+        print(f"      {name}: [{', '.join(f'{gg[j]:.5g}' for gg in ng)}]")
     b = inertia / g
-    print("adaptive initial estimates (the nominal model):")
-    print(f"  a11: {k[0] / g[0]:.5g}\n  b11: {b[0]:.5g}\n  a22: {k[1] / g[1]:.5g}\n  b22: {b[1]:.5g}")
+    print("  adaptive:\n    initial:            # the nominal model")
+    print(f"      a11: {k[0] / g[0]:.5g}\n      b11: {b[0]:.5g}\n      a22: {k[1] / g[1]:.5g}\n      b22: {b[1]:.5g}")
     for i, n in zip((2, 3, 4), ("Z", "phi", "psi")):
-        print(f"  DA_{n}: {-k[i] / g[i]:.5g}\n  DB_{n}: {b[i]:.5g}")
-    print(f"  a41: {b[3] * kq[3, 0]:.5g}\n  a42: {b[3] * kq[3, 1]:.5g}")
+        print(f"      DA_{n}: {-k[i] / g[i]:.5g}\n      DB_{n}: {b[i]:.5g}")
+    print(f"      a41: {b[3] * kq[3, 0]:.5g}\n      a42: {b[3] * kq[3, 1]:.5g}")
 
 
 if __name__ == "__main__":

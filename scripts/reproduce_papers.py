@@ -21,7 +21,7 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from maglevd.config import apply_override, load          # noqa: E402
+from maglevd.config import apply_override, load, read_yaml  # noqa: E402
 from maglevd.offline_sim import run_sim                    # noqa: E402
 from maglevd.report import analyse                         # noqa: E402
 
@@ -33,17 +33,22 @@ PAPER000 = {  # Table II, "hereby developed system": settling s, overshoot (mm |
     "resolution": (1.4e-3, 0.05, 1.1e-3, 0.05, 0.03),
 }
 PAPER001_BW = (53.15, 50.93, 46.95, 53.63, 41.38)   # Hz, kinematic partition, 2.5 kHz; order not stated
+# (label, a config whose controller section is used, overrides); the scenario is configs/table2.yaml
 CONTROLLERS = [
-    ("adaptive", "configs/table2.yaml", {"controller.type": "adaptive"}),
+    ("adaptive", None, {"controller.type": "adaptive"}),
     ("adaptive, paper gains", "configs/paper000.yaml", {}),
-    ("pid kinematic", "configs/table2.yaml", {"controller.type": "pid", "controller.partition": "kinematic"}),
-    ("pid naive", "configs/table2.yaml", {"controller.type": "pid", "controller.partition": "naive"}),
+    ("pid kinematic", None, {"controller.type": "pid", "controller.partition": "kinematic"}),
+    ("pid kinematic 100 Hz", "configs/pid_100hz.yaml", {}),
+    ("pid naive", None, {"controller.type": "pid", "controller.partition": "naive"}),
 ]
 CHIRP_AMPLITUDE = {"X": 5e-6, "theta": 5e-5, "Z": 5e-6, "phi": 5e-5, "psi": 5e-5}
 
 
-def _run(config_file, overrides, duration, workdir, name):
-    config = load(os.path.join(REPO, config_file))
+def _run(scenario, controller_file, overrides, duration, workdir, name):
+    config = load(os.path.join(REPO, scenario))
+    if controller_file:
+        with open(os.path.join(REPO, controller_file)) as f:
+            apply_override(config, "controller", read_yaml(f.read())["controller"], controller_file)
     for key, value in overrides.items():
         apply_override(config, key, value, "reproduce_papers")
     path = os.path.join(workdir, name + ".mcap")
@@ -70,7 +75,7 @@ def table2(workdir, duration):
         for label, cfg, overrides in CONTROLLERS:
             ov = dict(overrides, **{"plant.payload_mass": payload})
             name = f"t2_{label.replace(' ', '_').replace(',', '')}_{payload}"
-            path = _run(cfg, ov, duration, workdir, name)
+            path = _run("configs/table2.yaml", cfg, ov, duration, workdir, name)
             truth = analyse(path, truth=True)
             measured = analyse(path)
             results[(label, payload)] = (truth, measured)
@@ -84,14 +89,14 @@ def table2(workdir, duration):
 
 def bandwidths(workdir, duration):
     print()
-    print("Paper 001 closed-loop -3 dB bandwidth (Hz) vs ours: chirp 1-1000 Hz on each DOF's reference")
+    print("Paper 001 closed-loop -3 dB bandwidth (Hz) vs ours: log chirp 1-1000 Hz on each DOF's reference")
     print(f"{'':27s}" + "".join(f"{d:>9s}" for d in DOFS))
     print(f"{'paper 001 kinematic 2.5kHz':27s}" + "".join(f"{b:9.2f}" for b in PAPER001_BW) + "   (DOF order not stated)")
     print(f"{'paper 001 naive':27s}" + f"{'':>9s}" * 2 + "  2.7 Hz on the sensor 3 loop; 66 Hz on sensor 1")
     out = {}
-    for label, partition_over in (("pid kinematic", {"controller.type": "pid", "controller.partition": "kinematic"}),
-                                  ("pid naive", {"controller.type": "pid", "controller.partition": "naive"}),
-                                  ("adaptive", {"controller.type": "adaptive"})):
+    for label, cfg, partition_over in CONTROLLERS:
+        if label == "adaptive, paper gains":
+            continue
         row = f"{label:27s}"
         for d in DOFS:
             ov = dict(partition_over)
@@ -101,7 +106,7 @@ def bandwidths(workdir, duration):
                        "controller.excitation.duration": duration - 0.1})
             for dd in DOFS:
                 ov[f"plant.initial.{dd}"] = 0.0
-            path = _run("configs/default.yaml", ov, duration, workdir, f"bw_{label.replace(' ', '_')}_{d}")
+            path = _run("configs/default.yaml", cfg, ov, duration, workdir, f"bw_{label.replace(' ', '_')}_{d}")
             fr = analyse(path, truth=True)["frequency_response"]
             out[(label, d)] = fr["bandwidth_3db_hz"]
             row += f"{_fmt(fr['bandwidth_3db_hz'], 1, 9, 1)}"

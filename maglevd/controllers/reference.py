@@ -1,7 +1,9 @@
 """Reference pose: fixed offsets plus an optional excitation on one DOF.
 
-Excitation (for closed-loop frequency responses): kind 1 = linear chirp from
-f0 to f1 Hz over the duration, kind 2 = sine at f0; dof 0..4, -1 = none.
+Excitation (for closed-loop frequency responses): kind 1 = logarithmic chirp
+from f0 to f1 Hz over the duration (equal time per decade, so the low
+frequencies get as many periods as the high ones), kind 2 = sine at f0;
+dof 0..4, -1 = none.
 """
 import math
 
@@ -23,7 +25,8 @@ def reference(t, ref0, exc, ref):
         return
     f0, f1 = exc[EXC_F0], exc[EXC_F1]
     if int(exc[EXC_KIND]) == CHIRP:
-        phase = 2.0 * math.pi * (f0 * tau + 0.5 * (f1 - f0) / exc[EXC_DURATION] * tau * tau)
+        rate = math.log(f1 / f0) / exc[EXC_DURATION]        # f(tau) = f0 exp(rate tau)
+        phase = 2.0 * math.pi * f0 * (math.exp(rate * tau) - 1.0) / rate
     else:
         phase = 2.0 * math.pi * f0 * tau
     ref[dof] += exc[EXC_AMP] * math.sin(phase)
