@@ -9,37 +9,49 @@ operation (t = the real time of the access).
 import numpy as np
 from numba import njit
 
+from hal.rt_clock import monotonic_ns
 from hal.card import Card
 from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, volts_to_code
 from sim_plant.build import build_stage
-from sim_plant.layout import N_COIL, N_SENSOR
+from sim_plant.layout import N_COIL, N_SENSOR, P_CARD_HANG
 from sim_plant.stage import N_TRUTH, advance, read_sensors, truth
 
 # device tuple: the eight stage arrays, then the card's own
-HELD_V, CONV, VOLTS = 8, 9, 10
+HELD_V, CONV, VOLTS, CLOCK_SCRATCH = 8, 9, 10, 11
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)          # not cached: it calls clock_gettime through ctypes
+def _hang(p, ts):
+    """A 'card_hang' scenario: stop answering for p[P_CARD_HANG] s of wall time."""
+    end = monotonic_ns(ts) + int(p[P_CARD_HANG] * 1e9)
+    p[P_CARD_HANG] = 0.0
+    while monotonic_ns(ts) < end:
+        pass
+
+
+@njit(nogil=True)
 def sim_read_adc(dev, t, adc_codes, aux):
-    x, p, clock, events, cursor, rng, work, q, held, conv, volts = dev
+    x, p, clock, events, cursor, rng, work, q, held, conv, volts, ts = dev
     advance(x, p, clock, events, cursor, work, q, held, t)
+    if p[P_CARD_HANG] > 0.0:
+        _hang(p, ts)
     read_sensors(x, p, rng, volts)
     for j in range(N_SENSOR + N_COIL):
         adc_codes[j] = volts_to_code(volts[j], conv[ADC_LSB], conv[ADC_MIN], conv[ADC_MAX])
     truth(x, aux)
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def sim_write_dac(dev, t, dac_codes):
-    x, p, clock, events, cursor, rng, work, q, held, conv, volts = dev
+    x, p, clock, events, cursor, rng, work, q, held, conv, volts, ts = dev
     advance(x, p, clock, events, cursor, work, q, held, t)
     for k in range(N_COIL):
         held[k] = dac_codes[k] * conv[DAC_LSB]
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True)
 def sim_safe_output(dev, t):
-    x, p, clock, events, cursor, rng, work, q, held, conv, volts = dev
+    x, p, clock, events, cursor, rng, work, q, held, conv, volts, ts = dev
     advance(x, p, clock, events, cursor, work, q, held, t)
     for k in range(N_COIL):
         held[k] = 0.0
@@ -60,7 +72,8 @@ class SimCard(Card):
 
     def open(self):
         stage, self.derived = build_stage(*self._args)
-        self.device = stage + (np.zeros(N_COIL), self.channels.converter(), np.zeros(N_SENSOR + N_COIL))
+        self.device = stage + (np.zeros(N_COIL), self.channels.converter(), np.zeros(N_SENSOR + N_COIL),
+                               np.zeros(2, dtype=np.int64))
 
     @property
     def stage(self):

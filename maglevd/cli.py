@@ -65,6 +65,204 @@ def cmd_config(args):
     return 0
 
 
+def _runtime(args):
+    from maglevd import runtime_dir
+    rdir = runtime_dir.resolve(getattr(args, "runtime_dir", None))
+    return rdir, args.endpoint or runtime_dir.control_endpoint(rdir)
+
+
+def _ask(args, message, timeout_s=5.0):
+    from maglevd.control_client import DaemonUnreachable, request
+    _, endpoint = _runtime(args)
+    try:
+        return request(endpoint, message, timeout_s)
+    except DaemonUnreachable as e:
+        print(f"maglevd: {e} (is it running?)", file=sys.stderr)
+        return None
+
+
+def _default_log_path():
+    import time
+    return time.strftime("maglevd-%Y%m%d-%H%M%S.mcap")
+
+
+def cmd_run(args):
+    try:
+        config = load(args.config, args.set or [])
+        log = args.log or _default_log_path()
+        _check_output_path(log)
+        if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+            raise ConfigError(f"--duration: must be a positive number of seconds, got {args.duration}")
+    except ConfigError as e:
+        return _fail(e)
+    from maglevd.daemon import Daemon
+    from maglevd.runtime_dir import AlreadyRunning
+    try:
+        daemon = Daemon(config, os.path.abspath(log), config_source=os.path.abspath(args.config),
+                        duration_s=args.duration)
+    except (ValueError, PermissionError) as e:
+        return _fail(e)
+    try:
+        code = daemon.run(on_ready=lambda d: print(f"maglevd: running, pid {d.pid}, control {d.control_endpoint}, "
+                                                   f"log {log}", file=sys.stderr, flush=True))
+    except AlreadyRunning as e:
+        print(f"maglevd: {e}", file=sys.stderr)
+        return 1
+    print(f"maglevd: stopped ({daemon.stop_reason or 'done'}), log {', '.join(daemon.drain.files)}",
+          file=sys.stderr)
+    return code
+
+
+def cmd_start(args):
+    import subprocess
+    import time
+    rdir, endpoint = _runtime(args)
+    from maglevd.control_client import DaemonUnreachable, request
+    try:
+        reply = request(endpoint, {"cmd": "ping"}, 1.0)
+        print(f"maglevd: already running (pid {reply.get('pid')}) at {endpoint}", file=sys.stderr)
+        return 1
+    except DaemonUnreachable:
+        pass
+    try:
+        load(args.config, args.set or [])          # refuse a bad config here, not in the background
+        _check_output_path(args.log or _default_log_path())
+    except ConfigError as e:
+        return _fail(e)
+    from maglevd import runtime_dir
+    runtime_dir.ensure_private(rdir)
+    out = open(os.path.join(rdir, "daemon.log"), "ab")
+    argv = [sys.executable, "-m", "maglevd.cli", "run", "--config", os.path.abspath(args.config),
+            "--log", os.path.abspath(args.log or _default_log_path())]
+    for s in args.set or []:
+        argv += ["--set", s]
+    env = dict(os.environ, MAGLEVD_RUNTIME_DIR=rdir)
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=out, start_new_session=True, env=env)
+    deadline = time.monotonic() + args.timeout
+    last_error = None
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            print(f"maglevd: the daemon exited with status {proc.returncode}; see {out.name}", file=sys.stderr)
+            return 1
+        try:
+            reply = request(endpoint, {"cmd": "status"}, 0.5)
+            st = reply.get("status") or {}
+            if not reply.get("ok"):
+                last_error = reply.get("error")
+            if st.get("state") in ("running", "armed"):
+                print(f"maglevd: started, pid {proc.pid}, state {st['state']}, control {endpoint}")
+                return 0
+        except DaemonUnreachable:
+            time.sleep(0.2)
+    print(f"maglevd: the daemon did not arm within {args.timeout:.0f} s ({last_error or 'no answer'}); "
+          f"see {out.name}", file=sys.stderr)
+    return 1
+
+
+def cmd_stop(args):
+    import time
+    reply = _ask(args, {"cmd": "status"})
+    if reply is None:
+        return 1
+    pid = reply["status"]["pid"]
+    _ask(args, {"cmd": "stop"})
+    deadline = time.monotonic() + args.timeout
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            print(f"maglevd: stopped (pid {pid})")
+            return 0
+        time.sleep(0.1)
+    print(f"maglevd: pid {pid} still running after {args.timeout:.0f} s", file=sys.stderr)
+    return 1
+
+
+def _format_status(st):
+    lat, exe = st["lateness_us"], st["exec_us"]
+    lines = [f"state       {st['state']}{' (fault: ' + st['fault'] + ')' if st.get('fault') else ''}   pid {st['pid']}",
+             f"loop        {st['rate_hz']:.0f} Hz, {st['cycles']} cycles, {st['overruns']} overruns, "
+             f"{st['skipped']} skipped",
+             f"lateness    p50 {lat['p50']:.1f}  p99 {lat['p99']:.1f}  p99.9 {lat['p999']:.1f}  max {lat['max']:.1f} us",
+             f"execution   p50 {exe['p50']:.1f}  p99 {exe['p99']:.1f}  p99.9 {exe['p999']:.1f}  max {exe['max']:.1f} us",
+             f"log         {st['samples_logged']} samples, {st['dropped_log']} dropped -> {', '.join(st['log_files'])}",
+             f"telemetry   {st['telemetry_endpoint']} ({st['dropped_telemetry']} dropped)",
+             f"control     {st['control_endpoint']}",
+             f"controller  {st['controller']}",
+             "realtime    " + ", ".join(f"{k}: {v}" for k, v in st["realtime"].items())]
+    return "\n".join(lines)
+
+
+def cmd_status(args):
+    import json
+    reply = _ask(args, {"cmd": "status"})
+    if reply is None:
+        return 1
+    print(json.dumps(reply["status"], indent=1, default=str) if args.json else _format_status(reply["status"]))
+    return 0
+
+
+def _flatten(prefix, node, out):
+    if isinstance(node, dict):
+        for k, v in node.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    else:
+        out[prefix] = node
+
+
+def cmd_gains(args):
+    from maglevd.config import parse_override, read_yaml
+    values = {}
+    try:
+        if args.action == "set":
+            if not args.items:
+                raise ConfigError("gains set: give KEY=VALUE ...")
+            for item in args.items:
+                key, value = parse_override(item)
+                values[key] = value
+        else:
+            if len(args.items) != 1:
+                raise ConfigError("gains load: give one YAML file")
+            try:
+                with open(args.items[0], encoding="utf-8") as f:
+                    doc = read_yaml(f.read())
+            except OSError as e:
+                raise ConfigError(f"{args.items[0]}: cannot read ({e.strerror})") from None
+            if not isinstance(doc, dict) or not isinstance(doc.get("controller"), dict):
+                raise ConfigError(f"{args.items[0]}: expected a 'controller:' section")
+            _flatten("", {"controller": doc["controller"]}, values)
+            values.pop("controller.type", None)
+            values.pop("controller.partition", None)
+    except ConfigError as e:
+        return _fail(e)
+    reply = _ask(args, {"cmd": "set_gains", "values": values})
+    if reply is None:
+        return 1
+    if not reply.get("ok"):
+        return _fail(reply.get("error"))
+    print(f"maglevd: gains applied at sample {reply['applied_at_sample']}")
+    return 0
+
+
+def cmd_switch(args):
+    reply = _ask(args, {"cmd": "switch", "controller": args.name})
+    if reply is None:
+        return 1
+    if not reply.get("ok"):
+        return _fail(reply.get("error"))
+    print(f"maglevd: controller {reply['controller']} from sample {reply['applied_at_sample']}")
+    return 0
+
+
+def cmd_watch(args):
+    from maglevd.watch import run_watch
+    endpoint = args.telemetry
+    if endpoint is None:
+        reply = _ask(args, {"cmd": "status"}, 1.0)
+        endpoint = (reply or {}).get("status", {}).get("telemetry_endpoint") or "tcp://127.0.0.1:9872"
+    return run_watch(endpoint, duration_s=args.duration, once=args.once)
+
+
 def cmd_report(args):
     from maglevd.log_reader import LogError
     from maglevd.report import analyse, format_text, report_json
@@ -88,6 +286,41 @@ def build_parser():
     p.add_argument("--seed", type=int, help="sim.seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sim)
+    def client(p):
+        p.add_argument("--runtime-dir", help="the daemon's runtime directory (default as the daemon resolves it)")
+        p.add_argument("--endpoint", help="control endpoint (default ipc://<runtime-dir>/control.sock)")
+        return p
+
+    p = sub.add_parser("run", help="run the real-time daemon in the foreground (for systemd)")
+    p.add_argument("--config", required=True)
+    p.add_argument("--log", help="MCAP log file (default maglevd-<date>-<time>.mcap)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.set_defaults(func=cmd_run)
+    p = client(sub.add_parser("start", help="start the daemon in the background; returns once the loop is armed"))
+    p.add_argument("--config", required=True)
+    p.add_argument("--log")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the loop to arm")
+    p.set_defaults(func=cmd_start)
+    p = client(sub.add_parser("stop", help="safe output, finish the log, exit"))
+    p.add_argument("--timeout", type=float, default=30.0)
+    p.set_defaults(func=cmd_stop)
+    p = client(sub.add_parser("status", help="state, timing, counters, controller, endpoints"))
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_status)
+    p = client(sub.add_parser("gains", help="change gains live: gains set KEY=VALUE ... | gains load FILE.yaml"))
+    p.add_argument("action", choices=("set", "load"))
+    p.add_argument("items", nargs="*")
+    p.set_defaults(func=cmd_gains)
+    p = client(sub.add_parser("switch", help="switch the controller (bumpless): none, pid, pid_naive, adaptive"))
+    p.add_argument("name")
+    p.set_defaults(func=cmd_switch)
+    p = client(sub.add_parser("watch", help="live terminal view of the telemetry"))
+    p.add_argument("--telemetry", help="telemetry endpoint (default: ask the daemon)")
+    p.add_argument("--duration", type=float)
+    p.add_argument("--once", action="store_true", help="print one snapshot and exit")
+    p.set_defaults(func=cmd_watch)
     p = sub.add_parser("report", help="settling, overshoot, resolution, currents and bandwidth from a log")
     p.add_argument("file", help="MCAP log")
     p.add_argument("--json", action="store_true", help="machine-readable output")

@@ -9,6 +9,7 @@
 /maglev/controller/<type>  protobuf, the controller's state after each sample
                 (fields named by its STATE layout: reference, pose rates,
                 modal command u, current commands, integrators, estimates ...)
+/maglev/timing  protobuf maglevd.Timing (real-time loop only): t, lateness_us, exec_us
 /maglev/event   json with a jsonschema: {t, kind, detail}
 Metadata "maglevd.config" holds the effective config as YAML, "maglevd.derived"
 the derived plant parameters; the config is also attached as config.yaml.
@@ -47,6 +48,15 @@ TRUTH_MESSAGE = FixedProtoMessage("maglevd.SimTruth", (
     Field("i", "double[]", 5)))
 
 
+TIMING_MESSAGE = FixedProtoMessage("maglevd.Timing", (
+    Field("t", "double"), Field("lateness_us", "double"), Field("exec_us", "double")))
+
+
+def timing_columns(rows, layout):
+    timing = rows[:, layout.timing]
+    return {"t": rows[:, 0], "lateness_us": timing[:, 0] * 1e-3, "exec_us": timing[:, 1] * 1e-3}
+
+
 def sample_columns(rows, layout):
     """/maglev/sample columns from loop rows (maglevd.sample_row)."""
     pose = rows[:, layout.pose]
@@ -68,13 +78,9 @@ def truth_columns(rows, layout):
     return cols
 
 
-def log_time_ns(seq, rate_hz):
-    """Sample times in integer nanoseconds, exact for integer periods."""
-    seq = np.asarray(seq, dtype=np.int64)
-    period_ns = 1e9 / rate_hz
-    if period_ns == int(period_ns):
-        return seq * int(period_ns)
-    return np.rint(seq * period_ns).astype(np.int64)
+def log_time_ns(t):
+    """Sample times (s) as MCAP log times (integer ns)."""
+    return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
 
 
 def controller_topic(module_name):
@@ -91,8 +97,9 @@ def controller_message(module_name, state_layout):
     return FixedProtoMessage(name, tuple(fields))
 
 
-def controller_columns(rows, layout, state_layout):
-    ctrl = rows[:, layout.ctrl]
+def controller_columns(rows, layout, state_layout, offset=0):
+    """Columns of a controller whose state starts at `offset` within the row's ctrl block."""
+    ctrl = rows[:, layout.ctrl][:, offset:offset + state_layout.size]
     cols = {"t": rows[:, 0]}
     for field, count in state_layout.fields:
         sl = state_layout.slice(field)

@@ -16,7 +16,7 @@ import yaml
 from maglevd.cycle import run_lockstep
 from maglevd.loop_setup import make_card, make_loop
 from maglevd.progress import Progress
-from maglevd.sample_log import SampleLog
+from maglevd.sample_log import LoggedController, SampleLog
 
 
 @dataclass
@@ -42,8 +42,9 @@ def run_sim(config, duration_s, out_path, progress=True):
     loop = make_loop(config, card)
     read_adc, write_dac, control = loop.kernels
     module = loop.controller
-    logged = (module.__name__.rsplit(".", 1)[-1], module.STATE) if getattr(module, "LOGGED_STATE", True) else None
-    log = SampleLog(out_path, loop.layout, card.channels, rate, with_truth=True, controller=logged,
+    logged = [LoggedController(module.__name__.rsplit(".", 1)[-1], module.STATE)] \
+        if getattr(module, "LOGGED_STATE", True) else []
+    log = SampleLog(out_path, loop.layout, card.channels, rate, with_truth=True, controllers=logged,
                     compression=config["log"]["compression"])
     done, interrupted = 0, False
     bar = Progress(duration_s) if progress else None

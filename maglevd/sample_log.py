@@ -1,7 +1,9 @@
 """The sample log: loop rows -> MCAP chunks, on a background thread.
 
 `SampleLog` owns an McapLogWriter with the maglevd channels registered
-(maglevd.log_format).  `submit(rows)` hands a block of loop rows to a writer
+(maglevd.log_format).  Controllers: a list of LoggedController; with more
+than one (the daemon's bank), each row's active controller index picks the
+topic its state goes to, so a block is split where the controller switched.  `submit(rows)` hands a block of loop rows to a writer
 thread; encoding, compression (which releases the GIL) and the file write run
 there while the compiled loop (nogil) computes the next block on the other
 core.  Blocks are written in the order submitted; `close()` drains the queue
@@ -9,33 +11,43 @@ and finishes the file.  A write error is re-raised on the next submit/close.
 """
 import queue
 import threading
+from dataclasses import dataclass
 
 import numpy as np
 
 from maglevd import __version__
 from maglevd.log_format import (
-    EVENT_SCHEMA, FORMAT_VERSION, TRUTH_MESSAGE, controller_columns, controller_message, controller_topic,
-    log_time_ns, sample_columns, sample_message, truth_columns,
+    EVENT_SCHEMA, FORMAT_VERSION, TIMING_MESSAGE, TRUTH_MESSAGE, controller_columns, controller_message,
+    controller_topic, log_time_ns, sample_columns, sample_message, timing_columns, truth_columns,
 )
 from maglevd.mcap_log.writer import McapLogWriter
 
 
+@dataclass(frozen=True)
+class LoggedController:
+    name: str            # topic /maglev/controller/<name>
+    state_layout: object
+    offset: int = 0      # where its state starts in the row's ctrl block
+    index: int = 0       # the bank index that selects it (when active_col is set)
+
+
 class SampleLog:
-    def __init__(self, path, layout, channels, rate_hz, with_truth, controller=None, compression="zstd",
-                 queue_blocks=4):
-        """controller: (name, STATE layout) to log its state on /maglev/controller/<name>, or None."""
+    def __init__(self, path, layout, channels, rate_hz, with_truth, controllers=(), active_col=None,
+                 with_timing=False, compression="zstd", queue_blocks=4):
+        """active_col: index within the row's ctrl block of the active controller, or None
+        when there is only one controller."""
         self.layout = layout
         self.rate_hz = rate_hz
+        self.path = str(path)
         self.writer = McapLogWriter(path, compression=compression, library=f"maglevd {__version__}",
                                     profile="maglevd")
         self.ch_sample = self.writer.register_proto("/maglev/sample", sample_message(channels.n_adc, channels.n_dac))
         self.ch_truth = self.writer.register_proto("/sim/truth", TRUTH_MESSAGE) if with_truth else None
-        self.controller = controller
-        self.ch_controller = None
-        if controller is not None:
-            name, state_layout = controller
-            self.ch_controller = self.writer.register_proto(controller_topic(name),
-                                                            controller_message(name, state_layout))
+        self.ch_timing = self.writer.register_proto("/maglev/timing", TIMING_MESSAGE) if with_timing else None
+        self.controllers = [(c, self.writer.register_proto(controller_topic(c.name),
+                                                           controller_message(c.name, c.state_layout)))
+                            for c in controllers]
+        self.active_col = active_col
         self.ch_event = self.writer.register_json("/maglev/event", "maglevd.Event", EVENT_SCHEMA)
         self.samples_written = 0
         self._lock = threading.Lock()       # the writer is used by both threads
@@ -56,7 +68,7 @@ class SampleLog:
     def event(self, t, kind, detail):
         """An event at loop time t (s) on /maglev/event."""
         with self._lock:
-            self.writer.write_json(self.ch_event, int(log_time_ns([round(t * self.rate_hz)], self.rate_hz)[0]),
+            self.writer.write_json(self.ch_event, int(log_time_ns([t])[0]),
                                    {"t": float(t), "kind": kind, "detail": detail})
 
     # -- sample blocks --------------------------------------------------------
@@ -73,17 +85,35 @@ class SampleLog:
             if self._error is not None:
                 continue
             try:
-                cols = {self.ch_sample: sample_columns(rows, self.layout)}
-                if self.ch_truth is not None:
-                    cols[self.ch_truth] = truth_columns(rows, self.layout)
-                if self.ch_controller is not None:
-                    cols[self.ch_controller] = controller_columns(rows, self.layout, self.controller[1])
-                t_ns = log_time_ns(rows[:, 1].astype(np.int64), self.rate_hz)
-                with self._lock:
-                    self.writer.write_block(t_ns, cols)
+                for part in self._split_by_controller(rows):
+                    self._write(part)
                 self.samples_written += rows.shape[0]
             except Exception as e:     # re-raised in the submitting thread
                 self._error = e
+
+    def _split_by_controller(self, rows):
+        if self.active_col is None or len(self.controllers) <= 1:
+            return [rows]
+        active = rows[:, self.layout.ctrl.start + self.active_col]
+        cuts = np.flatnonzero(np.diff(active)) + 1
+        return np.split(rows, cuts)
+
+    def _write(self, rows):
+        cols = {self.ch_sample: sample_columns(rows, self.layout)}
+        if self.ch_truth is not None:
+            cols[self.ch_truth] = truth_columns(rows, self.layout)
+        if self.ch_timing is not None:
+            cols[self.ch_timing] = timing_columns(rows, self.layout)
+        active = None if self.active_col is None else int(rows[0, self.layout.ctrl.start + self.active_col])
+        for c, channel in self.controllers:
+            if active is None or c.index == active:
+                cols[channel] = controller_columns(rows, self.layout, c.state_layout, c.offset)
+        with self._lock:
+            self.writer.write_block(log_time_ns(rows[:, 0]), cols)
+
+    @property
+    def bytes_written(self):
+        return self.writer.bytes_written
 
     def _raise_if_failed(self):
         if self._error is not None:

@@ -1,6 +1,7 @@
 """Column layout of one loop sample, as the loop writes it into float64 rows.
 
-    t, seq, adc[n_adc], dac[n_dac], pose[5], i[5], aux[n_aux], ctrl[n_ctrl]
+    t, seq, adc[n_adc], dac[n_dac], pose[5], i[5], aux[n_aux], ctrl[n_ctrl],
+    timing[2] (wake-up lateness, execution time, ns; the real-time loop fills them)
 Codes are exact integers in float64.  The logger turns rows into
 /maglev/sample, /sim/truth (from aux) and /maglev/controller (the controller's
 state after the sample) messages.
@@ -16,4 +17,5 @@ class RowLayout:
         self.i = slice(self.pose.stop, self.pose.stop + 5)
         self.aux = slice(self.i.stop, self.i.stop + n_aux)
         self.ctrl = slice(self.aux.stop, self.aux.stop + n_ctrl)
-        self.width = self.ctrl.stop
+        self.timing = slice(self.ctrl.stop, self.ctrl.stop + 2)
+        self.width = self.timing.stop

@@ -74,4 +74,5 @@ P_SENSOR_NOISE  = 55   # m rms, gap sensor noise
 P_CURMON_GAIN   = 56   # V/A, current monitor sensitivity
 P_CURMON_NOISE  = 57   # A rms, current monitor noise
 P_SENSOR_OFFSET = 58   # 5 calibration offsets (m): neutral-point mismatch, paper 000 Fig. 12
-N_PARAM         = 63
+P_CARD_HANG     = 63   # s of wall time the simulated card stops answering for (scenario 'card_hang')
+N_PARAM         = 64

@@ -5,16 +5,18 @@ An event table is a float64 array of rows (t, kind, channel, value), sorted by t
 import numpy as np
 from numba import njit
 
-from sim_plant.layout import P_CARRIER_MASS, P_MASS, P_RDRIFT, P_RDRIFT_T0, P_SENSOR_OFFSET
+from sim_plant.layout import P_CARD_HANG, P_CARRIER_MASS, P_MASS, P_RDRIFT, P_RDRIFT_T0, P_SENSOR_OFFSET
 
 EV_PAYLOAD = 1            # value: payload mass (kg) from t on
 EV_SENSOR_OFFSET = 2      # channel: sensor 0..4, value: calibration offset (m)
 EV_RESISTANCE_DRIFT = 3   # channel: coil 0..4, value: relative drift rate (1/s) from t on
+EV_CARD_HANG = 4          # value: seconds of wall time the I/O card stops answering (wall-clock runs)
 
 EVENT_KINDS = {
     "payload_step": (EV_PAYLOAD, None),
     "sensor_offset": (EV_SENSOR_OFFSET, 5),
     "resistance_drift": (EV_RESISTANCE_DRIFT, 5),
+    "card_hang": (EV_CARD_HANG, None),
 }
 
 
@@ -46,4 +48,6 @@ def apply_due_events(events, cursor, p, t):
         elif kind == EV_RESISTANCE_DRIFT:
             p[P_RDRIFT + ch] = value
             p[P_RDRIFT_T0 + ch] = row[0]
+        elif kind == EV_CARD_HANG:
+            p[P_CARD_HANG] = value
         cursor[0] += 1

@@ -322,7 +322,7 @@ def test_writer_validation(tmp_path):
     cid = w.register_proto("/command", COMMAND)
     t = np.arange(3) * PERIOD_NS
     with pytest.raises(ValueError, match="proto channels"):
-        w.write_block(t, {sid: _good_columns()})
+        w.write_block(t, {99: _good_columns()})        # not a registered channel
     with pytest.raises(ValueError, match="non-decreasing"):
         w.write_block(t[::-1].copy(), {sid: _good_columns(), cid: _command_columns(np.random.default_rng(0), 3)})
     with pytest.raises(ValueError, match="JSON"):
@@ -353,3 +353,17 @@ def test_compressions_readable(tmp_path, compression):
     assert len(samples) == 2 * BLOCK
     cols = SAMPLE.decode_payloads(b"".join(m.data for m in samples), len(samples))
     assert np.array_equal(_bits(cols["gap"]), _bits(sent["/sample"]["gap"]))
+
+
+def test_a_block_may_carry_a_subset_of_the_channels(tmp_path):
+    path = tmp_path / "subset.mcap"
+    w = McapLogWriter(path)
+    sid = w.register_proto("/sample", SAMPLE)
+    cid = w.register_proto("/command", COMMAND)
+    rng = np.random.default_rng(1)
+    w.write_block(np.arange(3) * PERIOD_NS, {sid: _good_columns(), cid: _command_columns(rng, 3)})
+    w.write_block(np.arange(3, 6) * PERIOD_NS, {sid: _good_columns()})
+    w.close()
+    with open(path, "rb") as f:
+        counts = make_reader(f, validate_crcs=True).get_summary().statistics.channel_message_counts
+    assert counts[sid] == 6 and counts[cid] == 3

@@ -187,7 +187,9 @@ class McapLogWriter:
         self._json.push(t, channel_id, json.dumps(obj, separators=(",", ":")).encode())
 
     def write_block(self, log_time_ns: np.ndarray, columns_by_channel: dict[int, dict[str, np.ndarray]]) -> None:
-        """Write N samples for every proto channel (plus due JSON) as one chunk."""
+        """Write N samples for each proto channel in columns_by_channel (plus due JSON) as one chunk.
+
+        Channels not in columns_by_channel get no messages in this block."""
         self._check_open()
         t = np.asarray(log_time_ns)
         if t.ndim != 1 or t.dtype.kind not in "iu":
@@ -198,13 +200,10 @@ class McapLogWriter:
         t = t.astype(np.int64, copy=False)
         if t[0] < 0 or np.any(t[1:] < t[:-1]):
             raise ValueError("log_time_ns must be >= 0 and non-decreasing")
-        protos = [c for c in self._chans.values() if c.message is not None]
-        want = {c.record.id for c in protos}
-        if set(columns_by_channel) != want:
-            raise ValueError(
-                f"columns_by_channel must hold exactly the proto channels {sorted(want)}, "
-                f"got {sorted(columns_by_channel)}"
-            )
+        protos = [c for c in self._chans.values() if c.message is not None and c.record.id in columns_by_channel]
+        unknown = set(columns_by_channel) - {c.record.id for c in protos}
+        if unknown or not protos:
+            raise ValueError(f"columns_by_channel holds no or unregistered proto channels: {sorted(columns_by_channel)}")
         offs = np.cumsum([0] + [c.message.record_size for c in protos])
         group = int(offs[-1])
         buf = np.empty((n, group), np.uint8)

@@ -1,0 +1,115 @@
+"""The real-time loop: the control cycle on absolute CLOCK_MONOTONIC deadlines.
+
+One compiled function, run by one thread with the GIL released.  Each cycle:
+wait for the deadline (sleep until spin_ns before it, then spin), apply a
+pending mailbox command, run maglevd.cycle.control_cycle into the next ring
+row, record wake-up lateness and execution time, publish the row.  Overrun
+policy: skip the missed deadlines (POLICY_SKIP) or run them back to back
+(POLICY_CATCH_UP).  fault_after consecutive overruns, after `grace` cycles,
+raise a fault: outputs safe, state FAULT.  On stop or fault the card's safe
+output is driven before returning.
+"""
+from numba import njit
+
+from maglevd.cycle import control_cycle
+from maglevd.controllers.bank import ACTIVE, G_BOUNDS, PENDING
+from hal.rt_clock import monotonic_ns, sleep_until_ns
+from maglevd.rt_shared import (
+    APPLIED, APPLIED_SAMPLE, ARMED, CMD_GAINS, CMD_SWITCH, CONSECUTIVE, CYCLES, EXEC_MAX, FAULT, FAULT_CODE,
+    FAULT_OVERRUNS, LAST_WAKE_NS, LATE_MAX, MB_DATA, MB_INDEX, MB_KIND, MB_LEN, MB_SEQ, N_BINS, OVERRUNS,
+    P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES, P_PERIOD_NS, P_POLICY, P_SPIN_NS, POLICY_SKIP, RUNNING, SKIPPED,
+    STATE, STOP_REQUEST, STOPPED, STOPPING, T0_NS,
+)
+
+
+@njit(nogil=True)
+def _apply_mailbox(mailbox, gains, status, seq):
+    kind = int(mailbox[MB_KIND])
+    index = int(mailbox[MB_INDEX])
+    if kind == CMD_GAINS:
+        start = G_BOUNDS[index]
+        for j in range(int(mailbox[MB_LEN])):
+            gains[start + j] = mailbox[MB_DATA + j]
+    elif kind == CMD_SWITCH:
+        if index != int(gains[ACTIVE]):
+            gains[PENDING] = gains[ACTIVE] + 1.0
+            gains[ACTIVE] = index
+    status[APPLIED_SAMPLE] = seq
+    status[APPLIED] = int(mailbox[MB_SEQ])
+
+
+@njit(nogil=True)
+def _record(hist, row, value_ns):
+    b = value_ns // 1000
+    if b < 0:
+        b = 0
+    elif b >= N_BINS:
+        b = N_BINS - 1
+    hist[row, b] += 1
+
+
+@njit(nogil=True)
+def run_realtime(read_adc, write_dac, safe_output, control, dev, io, ctrl, buf, ring, timing_col, status,
+                 mailbox, timing, params, ts):
+    """Run until status[STOP_REQUEST], params[P_MAX_CYCLES] cycles, or a fault."""
+    gains = ctrl[0]
+    period = params[P_PERIOD_NS]
+    spin = params[P_SPIN_NS]
+    cap = ring.shape[0]
+    status[STATE] = ARMED
+    t0 = monotonic_ns(ts) + 2 * period          # first deadline: a little ahead
+    status[T0_NS] = t0
+    deadline = t0
+    seq = status[CYCLES]
+    t_last = 0.0
+    status[STATE] = RUNNING
+    while True:
+        if status[STOP_REQUEST] != 0:
+            break
+        if params[P_MAX_CYCLES] > 0 and seq >= params[P_MAX_CYCLES]:
+            break
+        now = monotonic_ns(ts)
+        if deadline - now > spin:
+            sleep_until_ns(ts, deadline - spin)
+        while True:
+            now = monotonic_ns(ts)
+            if now >= deadline:
+                break
+        wake = now
+        late = wake - deadline
+        status[LAST_WAKE_NS] = wake
+        if int(mailbox[MB_SEQ]) != status[APPLIED]:
+            _apply_mailbox(mailbox, gains, status, seq)
+        row = ring[seq % cap]
+        t_last = (wake - t0) * 1e-9
+        control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t_last, seq, row)
+        end = monotonic_ns(ts)
+        exec_ns = end - wake
+        row[timing_col] = late
+        row[timing_col + 1] = exec_ns
+        _record(timing, 0, late)
+        _record(timing, 1, exec_ns)
+        if late > status[LATE_MAX]:
+            status[LATE_MAX] = late
+        if exec_ns > status[EXEC_MAX]:
+            status[EXEC_MAX] = exec_ns
+        seq += 1
+        status[CYCLES] = seq                      # publishes the row
+        deadline += period
+        if end > deadline:                        # this cycle ran into the next one
+            status[OVERRUNS] += 1
+            status[CONSECUTIVE] += 1
+            if params[P_POLICY] == POLICY_SKIP:
+                missed = (end - deadline) // period + 1
+                deadline += missed * period
+                status[SKIPPED] += missed
+            if seq > params[P_GRACE] and status[CONSECUTIVE] >= params[P_FAULT_AFTER]:
+                status[FAULT_CODE] = FAULT_OVERRUNS
+                status[STATE] = FAULT
+                safe_output(dev, t_last)
+                return
+        else:
+            status[CONSECUTIVE] = 0
+    status[STATE] = STOPPING
+    safe_output(dev, t_last)
+    status[STATE] = STOPPED

@@ -1,0 +1,62 @@
+"""The arrays the real-time loop shares with the Python threads around it.
+
+Written by one side, read by the other, never locked:
+  status   int64[N_STATUS]   loop -> Python: state, heartbeat, counters (Python
+                             writes only STOP_REQUEST)
+  mailbox  float64[...]      Python -> loop: a command, published by writing
+                             MB_SEQ last; the loop applies it at the next cycle
+                             boundary and echoes the seq in status[APPLIED]
+  timing   int64[2, N_BINS]  loop -> Python: 1 us histograms of wake-up
+                             lateness (row 0) and execution time (row 1)
+  ring     float64[cap, w]   loop -> logger/telemetry: sample rows
+                             (maglevd.sample_row); status[CYCLES] counts rows
+                             written; a reader that falls cap rows behind has
+                             lost samples
+  params   int64[N_PARAMS]   Python -> loop, fixed before start
+"""
+import numpy as np
+
+# lifecycle states (status[STATE]); names as status and /maglev/event show them
+IDLE, ARMED, RUNNING, STOPPING, STOPPED, FAULT = range(6)
+STATE_NAMES = ("idle", "armed", "running", "stopping", "stopped", "fault")
+
+# status fields
+STATE, CYCLES, OVERRUNS, CONSECUTIVE, SKIPPED, LATE_MAX, EXEC_MAX = range(7)
+APPLIED, APPLIED_SAMPLE, FAULT_CODE, STOP_REQUEST, T0_NS, LAST_WAKE_NS = range(7, 13)
+N_STATUS = 13
+
+FAULT_NONE, FAULT_OVERRUNS = 0, 1
+FAULT_NAMES = ("", "overruns")
+
+# mailbox fields
+MB_SEQ, MB_KIND, MB_INDEX, MB_LEN = range(4)
+MB_DATA = 4
+CMD_GAINS, CMD_SWITCH = 1, 2
+
+# params
+P_PERIOD_NS, P_SPIN_NS, P_POLICY, P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES = range(6)
+N_PARAMS = 6
+POLICY_SKIP, POLICY_CATCH_UP = 0, 1
+
+N_BINS = 2000          # 1 us bins; the last one collects everything beyond
+
+
+def new_status():
+    return np.zeros(N_STATUS, dtype=np.int64)
+
+
+def new_mailbox(n_gains):
+    return np.zeros(MB_DATA + n_gains)
+
+
+def new_timing():
+    return np.zeros((2, N_BINS), dtype=np.int64)
+
+
+def percentiles_us(hist, qs=(50.0, 99.0, 99.9)):
+    """Percentiles (us) from a 1 us histogram; NaN when empty."""
+    total = hist.sum()
+    if total == 0:
+        return [float("nan")] * len(qs)
+    cdf = np.cumsum(hist)
+    return [float(np.searchsorted(cdf, q / 100.0 * total)) for q in qs]

@@ -1,0 +1,105 @@
+"""ZeroMQ PUB telemetry: decimated samples and the daemon's status.
+
+Multipart [topic, payload], payload a msgpack map (README "Telemetry"):
+  maglev/sample  every (loop rate / telemetry.rate_hz)-th sample: timestamp,
+                 seq, pose, ref, error, i, i_cmd, dac_v, timing
+  maglev/status  twice a second: state, controller, counters, timing percentiles
+Never blocks the loop: it reads the shared ring, sends with NOBLOCK under a
+low high-water mark, and counts what it had to drop.
+"""
+import threading
+import time
+
+import msgpack
+import zmq
+
+from maglevd.controllers.layout import COMMON_STATE
+from sim_plant.layout import COIL_NAMES, DOF_NAMES
+
+S_REF, S_I_CMD = COMMON_STATE.offset("ref"), COMMON_STATE.offset("i_cmd")
+
+
+def check_endpoint(endpoint, allow_remote, what):
+    """Refuse binding anything but loopback or ipc unless the config allows it."""
+    if endpoint.startswith("ipc://") or endpoint.startswith("inproc://"):
+        return
+    if endpoint.startswith("tcp://"):
+        host = endpoint[len("tcp://"):].rsplit(":", 1)[0].strip("[]")
+        if host in ("127.0.0.1", "localhost", "::1") or host.startswith("127."):
+            return
+        if allow_remote:
+            return
+        raise ValueError(f"{what} {endpoint}: binds beyond loopback; set {what}.allow_remote: true "
+                         "to expose it (see README: exposing telemetry safely)")
+    raise ValueError(f"{what} {endpoint}: expected tcp://host:port or ipc://path")
+
+
+class TelemetryPublisher(threading.Thread):
+    def __init__(self, context, config, ring, layout, status, rate_hz, controller_offsets, status_fn):
+        super().__init__(name="maglevd-telemetry", daemon=True)
+        tel = config["telemetry"]
+        self.endpoint = tel["endpoint"]
+        self.sock = context.socket(zmq.PUB)
+        self.sock.setsockopt(zmq.SNDHWM, tel["hwm"])
+        self.sock.setsockopt(zmq.LINGER, 0)
+        self.sock.bind(self.endpoint)
+        self.endpoint = self.sock.getsockopt_string(zmq.LAST_ENDPOINT)
+        self.ring, self.layout, self.status = ring, layout, status
+        self.step = max(1, int(round(rate_hz / tel["rate_hz"])))
+        self.dac_lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
+        self.controller_offsets = controller_offsets     # bank index -> offset of its state in ctrl
+        self.status_fn = status_fn
+        self.sent = 0
+        self.dropped = 0
+        self._halt = threading.Event()
+
+    def _sample(self, row):
+        pose = row[self.layout.pose]
+        ctrl = row[self.layout.ctrl]
+        off = self.controller_offsets.get(int(ctrl[0]))
+        ref = ctrl[off + S_REF:off + S_REF + 5] if off is not None else [0.0] * 5
+        i_cmd = ctrl[off + S_I_CMD:off + S_I_CMD + 5] if off is not None else [0.0] * 5
+        timing = row[self.layout.timing]
+        return {
+            "timestamp": float(row[0]), "seq": int(row[1]),
+            "pose": {n: float(pose[k]) for k, n in enumerate(DOF_NAMES)},
+            "ref": {n: float(ref[k]) for k, n in enumerate(DOF_NAMES)},
+            "error": {n: float(pose[k] - ref[k]) for k, n in enumerate(DOF_NAMES)},
+            "i": {n: float(row[self.layout.i][k]) for k, n in enumerate(COIL_NAMES)},
+            "i_cmd": {n: float(i_cmd[k]) for k, n in enumerate(COIL_NAMES)},
+            "dac_v": {n: float(row[self.layout.dac][k] * self.dac_lsb) for k, n in enumerate(COIL_NAMES)},
+            "timing": {"lateness_us": float(timing[0] * 1e-3), "exec_us": float(timing[1] * 1e-3)},
+        }
+
+    def _send(self, topic, payload):
+        try:
+            self.sock.send_multipart([topic, msgpack.packb(payload)], flags=zmq.NOBLOCK)
+            self.sent += 1
+        except zmq.Again:
+            self.dropped += 1
+
+    def run(self):
+        from maglevd.rt_shared import CYCLES
+        cap = self.ring.shape[0]
+        next_seq = None
+        next_status = 0.0
+        while not self._halt.is_set():
+            head = int(self.status[CYCLES])
+            if next_seq is None:
+                next_seq = head
+            if head - next_seq > cap // 2:            # fell far behind: jump to the present
+                next_seq = head - (head % self.step)
+            while next_seq < head:
+                row = self.ring[next_seq % cap].copy()
+                if int(row[1]) == next_seq:             # not yet overwritten
+                    self._send(b"maglev/sample", self._sample(row))
+                next_seq += self.step
+            now = time.monotonic()
+            if now >= next_status:
+                self._send(b"maglev/status", self.status_fn())
+                next_status = now + 0.5
+            self._halt.wait(0.001)
+        self.sock.close(0)
+
+    def stop(self):
+        self._halt.set()

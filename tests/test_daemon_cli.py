@@ -1,0 +1,215 @@
+"""The real-time daemon through its CLI, in subprocesses, sim backend at 10 kHz."""
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import msgpack
+import numpy as np
+import pytest
+import yaml
+import zmq
+
+from maglevd.control_client import request
+from tests.conftest import REPO
+from tests.mcap_read import read_log, summary
+
+RATE = 10000.0
+
+
+def _free_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.fixture
+def daemon_env(tmp_path):
+    rdir = tmp_path / "run"
+    port = _free_port()
+    cfg = {
+        "loop": {"rate_hz": RATE},
+        "controller": {"type": "pid"},
+        "daemon": {"overrun_policy": "catch_up", "fault_after_overruns": 10_000_000},
+        "telemetry": {"endpoint": f"tcp://127.0.0.1:{port}"},
+    }
+    path = tmp_path / "daemon.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    env = dict(os.environ, MAGLEVD_RUNTIME_DIR=str(rdir), PYTHONPATH=REPO)
+    env.pop("NOTIFY_SOCKET", None)
+    return {"config": str(path), "env": env, "rdir": rdir, "telemetry": f"tcp://127.0.0.1:{port}",
+            "control": f"ipc://{rdir}/control.sock", "log": str(tmp_path / "daemon.mcap"), "tmp": tmp_path}
+
+
+def cli(env, *args, timeout=180):
+    return subprocess.run([sys.executable, "-m", "maglevd.cli", *args], capture_output=True, text=True,
+                          timeout=timeout, env=env["env"], cwd=REPO)
+
+
+def _status(env):
+    return request(env["control"], {"cmd": "status"}, 5.0)["status"]
+
+
+def test_start_status_telemetry_gains_stop(daemon_env):
+    env = daemon_env
+    r = cli(env, "start", "--config", env["config"], "--log", env["log"])
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "started, pid" in r.stdout
+    try:
+        st = _status(env)
+        assert st["state"] == "running" and st["controller"] == "pid_kinematic"
+        assert {"sched_fifo", "cpu_affinity", "mlockall", "rt_throttling"} <= set(st["realtime"])
+        assert st["rate_hz"] == RATE
+        assert oct(os.stat(env["rdir"]).st_mode & 0o777) == "0o700"
+        assert oct(os.stat(env["rdir"] / "control.sock").st_mode & 0o777) == "0o600"
+
+        # a second start is refused
+        r2 = cli(env, "start", "--config", env["config"], "--log", str(env["tmp"] / "second.mcap"))
+        assert r2.returncode == 1 and "already running" in r2.stderr
+
+        # telemetry reaches a real SUB socket
+        ctx = zmq.Context.instance()
+        sub = ctx.socket(zmq.SUB)
+        sub.setsockopt(zmq.SUBSCRIBE, b"maglev/")
+        sub.setsockopt(zmq.RCVTIMEO, 5000)
+        sub.connect(env["telemetry"])
+        topics = set()
+        samples = []
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and (len(samples) < 50 or "maglev/status" not in topics):
+            topic, payload = sub.recv_multipart()
+            topics.add(topic.decode())
+            if topic == b"maglev/sample":
+                samples.append(msgpack.unpackb(payload))
+        sub.close(0)
+        assert "maglev/status" in topics and len(samples) >= 50
+        seqs = [s["seq"] for s in samples]
+        assert all(b - a == 10 for a, b in zip(seqs, seqs[1:]))          # 1 kHz of 10 kHz, in order
+        assert set(samples[0]["pose"]) == {"X", "theta", "Z", "phi", "psi"}
+
+        # a live gain change: the reference of X moves to 30 um at one sample
+        r = cli(env, "gains", "set", "controller.reference.X=3e-5")
+        assert r.returncode == 0, r.stderr
+        applied = int(r.stdout.split("sample")[1])
+        # invalid gains are refused with the key named, and the loop goes on
+        before = _status(env)["cycles"]
+        for bad, key in (("controller.pid.kinematic.kp=[1,2]", "controller.pid.kinematic.kp"),
+                         ("controller.adaptive.gamma.v3=-1", "controller.adaptive.gamma.v3"),
+                         ("plant.payload_mass=1", "plant.payload_mass"),
+                         ("controller.nonsense=1", "controller.nonsense")):
+            rb = cli(env, "gains", "set", bad)
+            assert rb.returncode == 2 and key in rb.stderr, rb.stderr
+        # malformed and unknown requests get an error reply
+        for raw in (b"\xc1\xff garbage", msgpack.packb([1, 2, 3]), msgpack.packb({"cmd": "reboot"}),
+                    msgpack.packb({"cmd": "set_gains", "values": 5}), b"\x00" * (200 * 1024)):
+            reply = request(env["control"], raw, 5.0)
+            assert reply["ok"] is False and reply["error"]
+        time.sleep(0.3)
+        assert _status(env)["cycles"] > before
+        assert _status(env)["state"] == "running"
+        # switch controller, bumpless, live
+        r = cli(env, "switch", "adaptive")
+        assert r.returncode == 0, r.stderr
+        time.sleep(0.5)
+        st = _status(env)
+        assert st["controller"] == "adaptive"
+        r = cli(env, "status", "--json")
+        assert r.returncode == 0 and '"state": "running"' in r.stdout
+    finally:
+        stop = cli(env, "stop")
+    assert stop.returncode == 0, stop.stderr
+
+    samples = read_log(env["log"], "/maglev/sample")
+    seq = np.array([s.seq for s in samples])
+    np.testing.assert_array_equal(seq, np.arange(len(seq)))                 # no gaps
+    t = np.array([s.t for s in samples])
+    assert abs(len(seq) - ((t[-1] - t[0]) * RATE + 1)) <= 0.01 * len(seq)  # count matches rate x time
+    events = read_log(env["log"], "/maglev/event")
+    kinds = [e["kind"] for e in events]
+    assert "gains" in kinds and "switch" in kinds and kinds[-1] in ("state", "stop")
+    gain_event = next(e for e in events if e["kind"] == "gains")
+    assert f'"sample": {applied}' in gain_event["detail"]
+    ref = {int(m.t * RATE + 0.5): m for m in []}  # noqa: F841 (placeholder for clarity)
+    ctrl = read_log(env["log"], "/maglev/controller/pid_kinematic")
+    refs = np.array([m.ref[0] for m in ctrl])
+    first = int(np.argmax(refs > 0))
+    assert refs[first] == pytest.approx(3e-5) and np.all(refs[:first] == 0.0)
+    # the reference changed exactly at the applied sample
+    assert int(round((ctrl[first].t - ctrl[0].t) * RATE)) == pytest.approx(applied, abs=2)
+    assert summary(env["log"]).statistics.channel_message_counts     # summary and footer are there
+
+
+def test_sigterm_stops_cleanly_with_a_valid_log(daemon_env):
+    env = daemon_env
+    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", env["config"],
+                             "--log", env["log"]], env=env["env"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        try:
+            if _status(env)["state"] == "running":
+                break
+        except Exception:
+            time.sleep(0.2)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    samples = read_log(env["log"], "/maglev/sample")
+    assert len(samples) > 0.3 * RATE
+    events = read_log(env["log"], "/maglev/event")
+    stop = next(e for e in events if e["kind"] == "stop")
+    assert "SIGTERM" in stop["detail"]
+
+
+def test_bad_config_refused_before_the_daemon_starts(daemon_env, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("daemon:\n  overrun_policy: sometimes\n")
+    for cmd in ("run", "start"):
+        r = cli(daemon_env, cmd, "--config", str(bad), "--log", str(tmp_path / "x.mcap"))
+        assert r.returncode == 2 and "daemon.overrun_policy" in r.stderr and str(bad) in r.stderr
+        assert not (tmp_path / "x.mcap").exists()
+    remote = tmp_path / "remote.yaml"
+    remote.write_text("telemetry:\n  endpoint: tcp://0.0.0.0:9872\n")
+    r = cli(daemon_env, "run", "--config", str(remote), "--log", str(tmp_path / "y.mcap"))
+    assert r.returncode == 2 and "allow_remote" in r.stderr
+
+
+def test_watchdog_is_withheld_while_the_loop_stalls(daemon_env, tmp_path):
+    env = daemon_env
+    sock_path = str(tmp_path / "notify.sock")
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    sock.bind(sock_path)
+    sock.settimeout(0.05)
+    cfg = yaml.safe_load(open(env["config"]))
+    cfg["sim"] = {"events": [{"t": 1.0, "kind": "card_hang", "value": 1.5}]}   # the card stops answering
+    path = tmp_path / "hang.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    e = dict(env["env"], NOTIFY_SOCKET=sock_path, WATCHDOG_USEC="100000")       # ping every 50 ms
+    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", str(path), "--log", env["log"],
+                             "--duration", "4"], env=e, cwd=REPO, stderr=subprocess.PIPE, text=True)
+    got = []                                   # (monotonic time, message)
+    try:
+        deadline = time.monotonic() + 150
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                got.append((time.monotonic(), sock.recv(4096).decode()))
+            except socket.timeout:
+                pass
+    finally:
+        proc.wait(timeout=60)
+        sock.close()
+    assert proc.returncode == 0, proc.stderr.read()
+    messages = [m for _, m in got]
+    assert any(m.startswith("READY=1") for m in messages)
+    assert any("STOPPING=1" in m for m in messages)
+    pings = [t for t, m in got if m.strip() == "WATCHDOG=1"]
+    assert len(pings) > 10
+    gaps = np.diff(pings)
+    assert gaps.max() > 1.0                     # withheld for the 1.5 s the loop was stuck
+    assert np.sum(gaps > 1.0) == 1              # once, and pinging again afterwards
+    after = [t for t in pings if t > pings[int(np.argmax(gaps))]]
+    assert len(after) >= 3
