@@ -133,7 +133,6 @@ def test_start_status_telemetry_gains_stop(daemon_env):
     assert "gains" in kinds and "switch" in kinds and kinds[-1] in ("state", "stop")
     gain_event = next(e for e in events if e["kind"] == "gains")
     assert f'"sample": {applied}' in gain_event["detail"]
-    ref = {int(m.t * RATE + 0.5): m for m in []}  # noqa: F841 (placeholder for clarity)
     ctrl = read_log(env["log"], "/maglev/controller/pid_kinematic")
     refs = np.array([m.ref[0] for m in ctrl])
     first = int(np.argmax(refs > 0))
