@@ -226,10 +226,13 @@ class Daemon:
             "log_files": self.drain.files, "control_endpoint": self.control_endpoint,
             "telemetry_endpoint": self.telemetry.endpoint if self.telemetry else None,
             "realtime": self.features, "config": self.config_source,
+            "t0_monotonic_ns": int(st[sh.T0_NS]),
         }
 
     # -- run ---------------------------------------------------------------------------
     def _loop_thread(self):
+        if getattr(self, "_loop_cpu_mask", None):
+            os.sched_setaffinity(0, self._loop_cpu_mask)       # back to the full mask, then pin
         self.features.update(rt_features.request_for_loop_thread(self.config["daemon"]))
         try:
             run_realtime(self.card.read_adc, self.card.write_dac, self.card.safe_output, bank.step,
@@ -239,6 +242,17 @@ class Daemon:
             self.loop_error = e
             self.card.safe_output(self.card.device, 0.0)
             self.status[sh.STATE] = sh.FAULT
+
+    def _keep_threads_off_the_loop_cpu(self):
+        """The Python threads (created after this) stay off the CPU the loop pins itself to."""
+        cpus = sorted(os.sched_getaffinity(0))
+        cpu = self.config["daemon"]["cpu"]
+        loop_cpu = cpus[-1] if cpu < 0 else cpu
+        others = set(cpus) - {loop_cpu}
+        if others:
+            os.sched_setaffinity(0, others)
+            self._loop_cpu_mask = set(cpus)
+            self.features["other_threads"] = f"CPUs {sorted(others)}"
 
     def run(self, on_ready=None):
         """Run to the end; returns the exit status (0 stopped, 3 fault)."""
@@ -276,6 +290,7 @@ class Daemon:
                 offsets = {k: bank.S_BOUNDS[k] for k in range(1, len(bank.MODULES))}
                 self.telemetry = TelemetryPublisher(self.context, self.config, self.ring, self.layout, self.status,
                                                     self.rate, offsets, self.telemetry_status)
+            self._keep_threads_off_the_loop_cpu()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 signal.signal(sig, lambda signum, frame: self.request_stop(signal.Signals(signum).name))
             self.drain.start()

@@ -1,0 +1,186 @@
+"""Benchmark of the real-time daemon at 20 kHz (issue: the real-time daemon).
+
+In one run, one after the other on this machine:
+  1. cyclictest (Debian rt-tests) at the same period, priority and CPU, for
+     the same time: the machine's own wake-up latency;
+  2. `maglevd run` on the simulated stage (wall clock), with a telemetry
+     subscriber measuring end-to-end latency; its per-sample wake-up lateness
+     and execution time come from the log's /maglev/timing channel;
+  3. the logger alone: the most samples per second SampleLog sustains with
+     rows of the daemon's width.
+Prints one table (us): p50 / p99 / p99.9 / max, overruns, dropped samples,
+execution as % of the period, logger headroom.
+
+    python scripts/bench_daemon.py [--seconds 60] [--rate 20000]
+"""
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def cyclictest(seconds, period_us, cpu, prio):
+    if not shutil.which("cyclictest"):
+        return None
+    out = subprocess.run(["cyclictest", "-m", "-q", "-t1", f"-p{prio}", f"-i{period_us}", f"-a{cpu}",
+                          f"-D{int(seconds)}", "-h2000"], capture_output=True, text=True).stdout
+    hist = np.zeros(2001, dtype=np.int64)
+    for line in out.splitlines():
+        m = re.match(r"^(\d{6})\s+(\d+)", line)
+        if m:
+            hist[int(m.group(1))] = int(m.group(2))
+    mx = re.search(r"# Max Latencies:\s+(\d+)", out)
+    over = re.search(r"# Histogram Overflows:\s+(\d+)", out)
+    return hist, int(mx.group(1)) if mx else None, int(over.group(1)) if over else 0
+
+
+def pct_hist(hist, qs=(50, 99, 99.9)):
+    cdf = np.cumsum(hist)
+    return [float(np.searchsorted(cdf, q / 100 * cdf[-1])) for q in qs]
+
+
+def telemetry_latency(endpoint, t0_ns_fn, stop):
+    import msgpack
+    import zmq
+    sub = zmq.Context.instance().socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"maglev/sample")
+    sub.setsockopt(zmq.RCVTIMEO, 200)
+    sub.connect(endpoint)
+    lat = []
+    while not stop.is_set():
+        try:
+            _, payload = sub.recv_multipart()
+        except zmq.Again:
+            continue
+        now = time.monotonic_ns()
+        t0 = t0_ns_fn()
+        if t0:
+            lat.append((now - (t0 + msgpack.unpackb(payload)["timestamp"] * 1e9)) / 1e3)
+    sub.close(0)
+    return lat
+
+
+def logger_capacity(width, seconds=3.0):
+    from maglevd.sample_log import LoggedController, SampleLog
+    from maglevd.sample_row import RowLayout
+    from hal.channels import ChannelMap
+    from maglevd.config import defaults
+    from maglevd.controllers import bank
+    ch = ChannelMap.from_config(defaults()["hal"])
+    layout = RowLayout(10, 5, 15, bank.S_END)
+    rng = np.random.default_rng(0)
+    block = rng.normal(size=(2000, layout.width))
+    block[:, layout.ctrl.start] = 1.0
+    with tempfile.TemporaryDirectory() as d:
+        ctrls = [LoggedController(n, m.STATE, bank.S_BOUNDS[k], k) for k, (n, m) in
+                 enumerate(zip(bank.NAMES, bank.MODULES)) if n != "none"]
+        log = SampleLog(os.path.join(d, "cap.mcap"), layout, ch, 20000.0, True, ctrls, 0, True)
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            rows = block.copy()
+            rows[:, 0] = (n + np.arange(2000)) / 20000.0
+            rows[:, 1] = n + np.arange(2000)
+            log.submit(rows)
+            n += 2000
+        log.close()
+        return n / (time.perf_counter() - t0)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--rate", type=float, default=20000.0)
+    ap.add_argument("--controller", default="pid")
+    a = ap.parse_args()
+    from maglevd.control_client import request
+    from maglevd import rt_features
+    period_us = int(round(1e6 / a.rate))
+    cpu = os.cpu_count() - 1
+    print(f"{a.rate:.0f} Hz ({period_us} us), {a.seconds:.0f} s each, CPU {cpu}, SCHED_FIFO 80; "
+          f"RT throttling before the run: {rt_features.describe_throttling()}")
+    rows = []
+    saved = rt_features.disable_throttling()[1]     # the daemon does the same by default; same for both
+    try:
+        ct = cyclictest(a.seconds, period_us, cpu, 80)
+    finally:
+        rt_features.restore_throttling(saved)
+    if ct:
+        hist, mx, over = ct
+        p = pct_hist(hist)
+        rows.append(("cyclictest wake-up", p[0], p[1], p[2], mx, "", "", ""))
+    with tempfile.TemporaryDirectory() as d:
+        port = 29000 + os.getpid() % 1000
+        cfg = os.path.join(d, "bench.yaml")
+        with open(cfg, "w") as f:
+            f.write(f"loop: {{rate_hz: {a.rate}}}\ncontroller: {{type: {a.controller}}}\n"
+                    f"telemetry: {{endpoint: 'tcp://127.0.0.1:{port}'}}\n"
+                    f"daemon: {{fault_after_overruns: 1000000000}}\n")
+        env = dict(os.environ, MAGLEVD_RUNTIME_DIR=os.path.join(d, "run"), PYTHONPATH=REPO)
+        log = os.path.join(d, "bench.mcap")
+        proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", cfg, "--log", log,
+                                 "--duration", str(a.seconds)], env=env, stderr=subprocess.PIPE, text=True)
+        control = f"ipc://{os.path.join(d, 'run', 'control.sock')}"
+        t0 = [0]
+
+        def t0_fn():
+            if not t0[0]:
+                try:
+                    t0[0] = request(control, {"cmd": "status"}, 0.5)["status"]["t0_monotonic_ns"]
+                except Exception:
+                    pass
+            return t0[0]
+        stop = threading.Event()
+        result = {}
+        th = threading.Thread(target=lambda: result.setdefault("lat", telemetry_latency(
+            f"tcp://127.0.0.1:{port}", t0_fn, stop)))
+        th.start()
+        final = None
+        while proc.poll() is None:
+            try:
+                final = request(control, {"cmd": "status"}, 0.5)["status"]
+            except Exception:
+                pass
+            time.sleep(0.5)
+        stop.set()
+        th.join()
+        err = proc.stderr.read()
+        if proc.returncode != 0:
+            print(err)
+        from tests.mcap_read import read_log
+        timing = read_log(log, "/maglev/timing")
+        late = np.array([m.lateness_us for m in timing])
+        exe = np.array([m.exec_us for m in timing])
+        seq = np.array([m.seq for m in read_log(log, "/maglev/sample")])
+    expected = int(a.seconds * a.rate)
+    overruns = final["overruns"] if final else "?"
+    dropped = (final or {}).get("dropped_log", "?")
+    q = lambda x: [float(np.percentile(x, 50)), float(np.percentile(x, 99)), float(np.percentile(x, 99.9)), float(x.max())]  # noqa: E731
+    lp, ep = q(late), q(exe)
+    rows.append(("maglevd wake-up lateness", *lp, f"{overruns}", f"{expected - len(seq)} of {expected}", ""))
+    rows.append(("maglevd execution", *ep, "", "", f"{100 * ep[1] / period_us:.1f} % (p99)"))
+    tl = np.array(result.get("lat", []))
+    if len(tl):
+        rows.append(("telemetry end-to-end", *q(tl), "", f"{len(tl)} received", ""))
+    cap = logger_capacity(0)
+    print(f"{'':26s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'max':>9s} {'overruns':>9s} {'missing samples':>18s} {'of period':>14s}")
+    for name, p50, p99, p999, mx, o, dr, per in rows:
+        print(f"{name:26s} {p50:8.1f} {p99:8.1f} {p999:8.1f} {mx if isinstance(mx, str) else float(mx):9.1f} "
+              f"{o:>9s} {dr:>18s} {per:>14s}")
+    print(f"logger dropped (daemon's own count): {dropped}")
+    print(f"logger capacity: {cap:,.0f} samples/s = {cap / a.rate:.1f}x the loop rate "
+          f"(every channel of the daemon's log, zstd)")
+    print(f"realtime features: {(final or {}).get('realtime')}")
+
+
+if __name__ == "__main__":
+    main()
