@@ -263,6 +263,39 @@ def cmd_watch(args):
     return run_watch(endpoint, duration_s=args.duration, once=args.once)
 
 
+def cmd_replay(args):
+    from maglevd.log_reader import LogError
+    try:
+        if args.verify:
+            from maglevd.verify import verify_log
+            res = verify_log(args.file)
+            rate = res.samples_checked / res.seconds if res.seconds else 0
+            print(f"maglevd verify: {'PASS' if res.ok else 'FAIL'}: {res.message}"
+                  + (f" ({rate:,.0f} samples/s)" if res.ok else ""))
+            if not res.ok:
+                return 1
+        if args.plot:
+            from maglevd.plot import plot_log
+            print(f"maglevd plot: {plot_log(args.file, args.plot)}")
+        if not args.verify and not args.plot:
+            from maglevd.replay import TOPICS, replay_log
+            topics = tuple(args.topics) if args.topics else TOPICS
+            unknown = set(topics) - set(TOPICS)
+            if unknown:
+                raise ValueError(f"--topics: unknown {sorted(unknown)}; expected {', '.join(TOPICS)}")
+            if not (math.isfinite(args.speed) and args.speed >= 0):
+                raise ValueError(f"--speed: must be >= 0, got {args.speed}")
+            r = replay_log(args.file, speed=args.speed, topics=topics, endpoint=args.endpoint,
+                           progress=not args.quiet)
+            print(f"maglevd replay: {r['published']} of {r['samples']} samples published in {r['seconds']:.2f} s "
+                  f"({r['samples'] / r['seconds']:,.0f} log samples/s)", file=sys.stderr)
+    except (LogError, ValueError) as e:
+        return _fail(e)
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    return 0
+
+
 def cmd_report(args):
     from maglevd.log_reader import LogError
     from maglevd.report import analyse, format_text, report_json
@@ -321,6 +354,16 @@ def build_parser():
     p.add_argument("--duration", type=float)
     p.add_argument("--once", action="store_true", help="print one snapshot and exit")
     p.set_defaults(func=cmd_watch)
+    p = sub.add_parser("replay", help="publish a log on the telemetry as if live; --verify re-runs the controller")
+    p.add_argument("file", help="MCAP log")
+    p.add_argument("--speed", type=float, default=1.0, help="x real time; 0 = as fast as possible")
+    p.add_argument("--topics", nargs="+", help="telemetry topics to publish (maglev/sample maglev/status)")
+    p.add_argument("--endpoint", help="PUB endpoint (default: the log's telemetry.endpoint)")
+    p.add_argument("--verify", action="store_true", help="re-run the controller on the logged ADC codes and "
+                   "check the DAC codes are bit-identical")
+    p.add_argument("--plot", metavar="OUT.png", help="write the plot instead of publishing")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_replay)
     p = sub.add_parser("report", help="settling, overshoot, resolution, currents and bandwidth from a log")
     p.add_argument("file", help="MCAP log")
     p.add_argument("--json", action="store_true", help="machine-readable output")

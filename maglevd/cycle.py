@@ -21,16 +21,24 @@ from maglevd.kinematics import pose_from_gaps
 
 
 @njit(cache=False, nogil=True)
-def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, seq, row):
-    """One sample at time t; the sample is written into row."""
+def controller_outputs(control, io, ctrl, adc, si, pose, volts, dac, t):
+    """ADC codes -> SI -> pose -> controller -> DAC codes: the part of the cycle
+    that `maglevd replay --verify` re-runs on logged ADC codes."""
     conv, adc_zero, adc_scale, geometry = io
     gains, state = ctrl
-    adc, si, pose, volts, dac, aux = buf
-    read_adc(dev, t, adc, aux)
     adc_codes_to_si(adc, conv, adc_zero, adc_scale, si)
     pose_from_gaps(si[0:5], geometry, pose)
     control(t, pose, si[5:10], gains, state, volts)
     volts_to_dac_codes(volts, conv, dac)
+
+
+@njit(cache=False, nogil=True)
+def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, seq, row):
+    """One sample at time t; the sample is written into row."""
+    gains, state = ctrl
+    adc, si, pose, volts, dac, aux = buf
+    read_adc(dev, t, adc, aux)
+    controller_outputs(control, io, ctrl, adc, si, pose, volts, dac, t)
     write_dac(dev, t, dac)
     n_adc, n_dac, n_aux = adc.shape[0], dac.shape[0], aux.shape[0]
     row[0] = t
@@ -51,6 +59,18 @@ def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, seq, row)
     c += n_aux
     for j in range(state.shape[0]):
         row[c + j] = state[j]
+
+
+@njit(cache=False, nogil=True)
+def recompute_dac(control, io, ctrl, adc_codes, t, buf, dac_out):
+    """DAC codes the controller gives for logged ADC codes adc_codes[k] at times t[k]."""
+    adc, si, pose, volts, dac, aux = buf
+    for k in range(adc_codes.shape[0]):
+        for j in range(adc.shape[0]):
+            adc[j] = adc_codes[k, j]
+        controller_outputs(control, io, ctrl, adc, si, pose, volts, dac, t[k])
+        for j in range(dac.shape[0]):
+            dac_out[k, j] = dac[j]
 
 
 @njit(cache=False, nogil=True)

@@ -34,6 +34,20 @@ def check_endpoint(endpoint, allow_remote, what):
     raise ValueError(f"{what} {endpoint}: expected tcp://host:port or ipc://path")
 
 
+def sample_payload(t, seq, pose, ref, i, i_cmd, dac_v, lateness_us, exec_us):
+    """The maglev/sample map, the same for the live daemon and for replay."""
+    return {
+        "timestamp": float(t), "seq": int(seq),
+        "pose": {n: float(pose[k]) for k, n in enumerate(DOF_NAMES)},
+        "ref": {n: float(ref[k]) for k, n in enumerate(DOF_NAMES)},
+        "error": {n: float(pose[k] - ref[k]) for k, n in enumerate(DOF_NAMES)},
+        "i": {n: float(i[k]) for k, n in enumerate(COIL_NAMES)},
+        "i_cmd": {n: float(i_cmd[k]) for k, n in enumerate(COIL_NAMES)},
+        "dac_v": {n: float(dac_v[k]) for k, n in enumerate(COIL_NAMES)},
+        "timing": {"lateness_us": float(lateness_us), "exec_us": float(exec_us)},
+    }
+
+
 class TelemetryPublisher(threading.Thread):
     def __init__(self, context, config, ring, layout, status, rate_hz, controller_offsets, status_fn):
         super().__init__(name="maglevd-telemetry", daemon=True)
@@ -60,16 +74,8 @@ class TelemetryPublisher(threading.Thread):
         ref = ctrl[off + S_REF:off + S_REF + 5] if off is not None else [0.0] * 5
         i_cmd = ctrl[off + S_I_CMD:off + S_I_CMD + 5] if off is not None else [0.0] * 5
         timing = row[self.layout.timing]
-        return {
-            "timestamp": float(row[0]), "seq": int(row[1]),
-            "pose": {n: float(pose[k]) for k, n in enumerate(DOF_NAMES)},
-            "ref": {n: float(ref[k]) for k, n in enumerate(DOF_NAMES)},
-            "error": {n: float(pose[k] - ref[k]) for k, n in enumerate(DOF_NAMES)},
-            "i": {n: float(row[self.layout.i][k]) for k, n in enumerate(COIL_NAMES)},
-            "i_cmd": {n: float(i_cmd[k]) for k, n in enumerate(COIL_NAMES)},
-            "dac_v": {n: float(row[self.layout.dac][k] * self.dac_lsb) for k, n in enumerate(COIL_NAMES)},
-            "timing": {"lateness_us": float(timing[0] * 1e-3), "exec_us": float(timing[1] * 1e-3)},
-        }
+        return sample_payload(row[0], row[1], pose, ref, row[self.layout.i], i_cmd, row[self.layout.dac] * self.dac_lsb,
+                              timing[0] * 1e-3, timing[1] * 1e-3)
 
     def _send(self, topic, payload):
         try:

@@ -140,6 +140,9 @@ def test_start_status_telemetry_gains_stop(daemon_env):
     # the reference changed exactly at the applied sample
     assert int(round((ctrl[first].t - ctrl[0].t) * RATE)) == pytest.approx(applied, abs=2)
     assert summary(env["log"]).statistics.channel_message_counts     # summary and footer are there
+    # the log describes the controller exactly, through the gain change and the switch
+    v = cli(env, "replay", env["log"], "--verify")
+    assert v.returncode == 0 and "PASS" in v.stdout, v.stdout + v.stderr
 
 
 def test_sigterm_stops_cleanly_with_a_valid_log(daemon_env):

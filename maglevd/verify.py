@@ -1,0 +1,115 @@
+"""`maglevd replay FILE --verify`: re-run the controller on the logged ADC codes
+and check the DAC codes come out bit-identical.
+
+What the log holds for it: the effective config (metadata), hence the initial
+gains and controller state (both built deterministically from it); every
+sample's ADC codes, time and DAC codes; `gains` and `switch` events with the
+sample they took effect at.  The kernels are the loop's own
+(maglevd.cycle.controller_outputs), so a pass proves the log describes the
+controller exactly.  A log with missing samples cannot be verified and says so.
+"""
+import copy
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hal.channels import ChannelMap
+from maglevd.config import apply_override
+from maglevd.controllers import bank
+from maglevd.controllers.registry import controller_module, make_arrays
+from maglevd.cycle import recompute_dac
+from maglevd.kinematics import geometry
+from maglevd.log_reader import Log, LogError
+
+
+@dataclass
+class VerifyResult:
+    ok: bool
+    samples_checked: int
+    samples: int
+    message: str
+    divergence: dict | None = None
+    seconds: float = 0.0
+
+
+def _events(log):
+    """(sample, kind, detail dict) of the gain changes and switches, in order."""
+    out = []
+    for e in log.events():
+        if e.get("kind") in ("gains", "switch"):
+            detail = json.loads(e["detail"])
+            out.append((int(detail["sample"]), e["kind"], detail))
+    return sorted(out, key=lambda x: x[0])
+
+
+def verify_log(path):
+    t_start = time.perf_counter()
+    with Log(path) as log:
+        config = log.config
+        samples = log.columns("/maglev/sample")
+        events = log.events()
+        changes = _events(log)
+    n = len(samples["seq"])
+    if n == 0:
+        return VerifyResult(False, 0, 0, "the log has no samples: nothing was verified")
+    seq = samples["seq"].astype(np.int64)
+    gaps = np.flatnonzero(np.diff(seq) != 1)
+    if seq[0] != 0 or len(gaps):
+        where = int(seq[0]) if seq[0] != 0 else int(seq[gaps[0]] + 1)
+        return VerifyResult(False, 0, n, f"cannot verify: samples are missing from seq {where} on "
+                                         "(the controller's state cannot be followed across the gap)")
+    start = next((json.loads(e["detail"]) for e in events if e.get("kind") == "start"), {})
+    realtime = start.get("mode") == "realtime"
+    if realtime:
+        gains, state = bank.make_bank_arrays(config)
+        control = bank.step
+    else:
+        if changes:
+            return VerifyResult(False, 0, n, "a lockstep log with gain changes is not something maglevd writes")
+        module = controller_module(config)
+        gains, state = make_arrays(config, module)
+        control = module.step
+    ch = ChannelMap.from_config(config["hal"])
+    io = (ch.converter(), ch.adc_zero_v, ch.adc_scale, geometry(config["kinematics"]))
+    buf = (np.zeros(ch.n_adc, np.int32), np.zeros(ch.n_adc), np.zeros(5), np.zeros(ch.n_dac),
+           np.zeros(ch.n_dac, np.int32), np.zeros(1))
+    adc = np.ascontiguousarray(samples["adc"], dtype=np.int32)
+    t = np.ascontiguousarray(samples["t"], dtype=np.float64)
+    logged = samples["dac"].astype(np.int32)
+    recomputed = np.zeros_like(logged)
+    live_config = copy.deepcopy(config)
+    bounds = [c[0] for c in changes if c[0] < n] + [n]
+    s0 = 0
+    pending = list(changes)
+    for s1 in bounds:
+        if s1 > s0:
+            recompute_dac(control, io, (gains, state), adc[s0:s1], t[s0:s1], buf, recomputed[s0:s1])
+            bad = np.flatnonzero(np.any(recomputed[s0:s1] != logged[s0:s1], axis=1))
+            if len(bad):
+                k = s0 + int(bad[0])
+                c = int(np.flatnonzero(recomputed[k] != logged[k])[0])
+                div = {"sample": k, "seq": int(seq[k]), "t": float(t[k]), "channel": config["hal"]["dac_names"][c],
+                       "logged": int(logged[k, c]), "recomputed": int(recomputed[k, c])}
+                return VerifyResult(False, k, n, f"DAC codes diverge at sample {k} (t = {t[k]:.6f} s), channel "
+                                                 f"{div['channel']}: logged {div['logged']}, recomputed "
+                                                 f"{div['recomputed']}", div, time.perf_counter() - t_start)
+        while pending and pending[0][0] == s1:                 # applied before sample s1, as the loop does
+            _, kind, detail = pending.pop(0)
+            if kind == "gains":
+                for key, value in detail["values"].items():
+                    apply_override(live_config, key, value, "logged gains event")
+                new, _ = bank.make_bank_arrays(live_config, active=int(gains[bank.ACTIVE]))
+                gains[2:] = new[2:]
+            else:
+                index = bank.NAMES.index(detail["controller"])
+                if index != int(gains[bank.ACTIVE]):
+                    gains[bank.PENDING] = gains[bank.ACTIVE] + 1.0
+                    gains[bank.ACTIVE] = index
+        s0 = s1
+    return VerifyResult(True, n, n, f"all {n} samples: DAC codes bit-identical to the log", None,
+                        time.perf_counter() - t_start)
+
+
+__all__ = ["verify_log", "VerifyResult", "LogError"]
