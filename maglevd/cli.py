@@ -286,7 +286,7 @@ def cmd_replay(args):
             if not (math.isfinite(args.speed) and args.speed >= 0):
                 raise ValueError(f"--speed: must be >= 0, got {args.speed}")
             r = replay_log(args.file, speed=args.speed, topics=topics, endpoint=args.endpoint,
-                           progress=not args.quiet)
+                           progress=not args.quiet, foxglove_port=args.foxglove)
             print(f"maglevd replay: {r['published']} of {r['samples']} samples published in {r['seconds']:.2f} s "
                   f"({r['samples'] / r['seconds']:,.0f} log samples/s)", file=sys.stderr)
     except (LogError, ValueError) as e:
@@ -362,6 +362,7 @@ def build_parser():
     p.add_argument("--verify", action="store_true", help="re-run the controller on the logged ADC codes and "
                    "check the DAC codes are bit-identical")
     p.add_argument("--plot", metavar="OUT.png", help="write the plot instead of publishing")
+    p.add_argument("--foxglove", type=int, metavar="PORT", help="also serve a Foxglove WebSocket on 127.0.0.1:PORT")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_replay)
     p = sub.add_parser("report", help="settling, overshoot, resolution, currents and bandwidth from a log")

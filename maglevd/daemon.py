@@ -288,8 +288,14 @@ class Daemon:
             self.telemetry = None
             if self.config["telemetry"]["enabled"]:
                 offsets = {k: bank.S_BOUNDS[k] for k in range(1, len(bank.MODULES))}
+                bridge = None
+                fox = self.config["foxglove"]
+                if fox["enabled"]:
+                    from maglevd.foxglove_bridge import FoxgloveBridge
+                    bridge = FoxgloveBridge(fox["host"], fox["port"], fox["allow_remote"])
+                    self.features["foxglove"] = f"ws://{fox['host']}:{bridge.port}"
                 self.telemetry = TelemetryPublisher(self.context, self.config, self.ring, self.layout, self.status,
-                                                    self.rate, offsets, self.telemetry_status)
+                                                    self.rate, offsets, self.telemetry_status, bridge)
             self._keep_threads_off_the_loop_cpu()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 signal.signal(sig, lambda signum, frame: self.request_stop(signal.Signals(signum).name))

@@ -19,8 +19,10 @@ from maglevd.telemetry import sample_payload
 TOPICS = ("maglev/sample", "maglev/status")
 
 
-def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait_s=0.5, progress=True):
-    """Publish; returns {samples, published, seconds}."""
+def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait_s=0.5, progress=True,
+               foxglove_port=None):
+    """Publish; returns {samples, published, seconds}.  foxglove_port: also serve a
+    Foxglove WebSocket on 127.0.0.1:port (maglevd.foxglove_bridge)."""
     with Log(path) as log:
         config = log.config
         s = log.columns("/maglev/sample")
@@ -47,6 +49,16 @@ def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait
     except zmq.ZMQError as e:
         sock.close(0)
         raise ValueError(f"cannot publish on {endpoint}: {e} (is a live maglevd using it? use --endpoint)") from None
+    bridge = None
+    if foxglove_port is not None:
+        from maglevd.foxglove_bridge import FoxgloveBridge
+        bridge = FoxgloveBridge(port=foxglove_port)
+
+    def send(topic, payload):
+        if bridge is not None:
+            bridge.publish(topic, payload)
+        sock.send_multipart([topic, msgpack.packb(payload)])
+
     bar = Progress(float(s["t"][-1] - s["t"][0]) if n else 0.0, label="replay") if progress else None
     time.sleep(wait_s)                                  # let subscribers connect (PUB drops before that)
     published = 0
@@ -61,16 +73,15 @@ def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait
                 if wait > 0:
                     time.sleep(wait)
             if "maglev/sample" in topics:
-                sock.send_multipart([b"maglev/sample", msgpack.packb(sample_payload(
-                    s["t"][k], s["seq"][k], pose[k], ref[k], s["i"][k], i_cmd[k], s["dac"][k] * lsb,
-                    late[k], exe[k]))])
+                send(b"maglev/sample", sample_payload(s["t"][k], s["seq"][k], pose[k], ref[k], s["i"][k], i_cmd[k],
+                                                      s["dac"][k] * lsb, late[k], exe[k]))
                 published += 1
             if "maglev/status" in topics and s["t"][k] - t_log0 >= next_status:
-                sock.send_multipart([b"maglev/status", msgpack.packb({
+                send(b"maglev/status", {
                     "timestamp": float(s["t"][k]), "state": "replay", "state_code": -1, "controller": controller,
                     "rate_hz": log_rate, "cycles": int(s["seq"][k]) + 1, "overruns": 0, "skipped": 0,
                     "dropped_log": 0, "dropped_telemetry": 0, "samples_logged": int(k + 1),
-                    "lateness_us": {}, "exec_us": {}})])
+                    "lateness_us": {}, "exec_us": {}})
                 next_status += 0.5
             if bar and k % (50 * step) == 0:
                 bar.update(float(s["t"][k] - t_log0))
@@ -78,6 +89,8 @@ def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait
         if bar:
             bar.close(float(s["t"][-1] - t_log0) if n else 0.0)
         sock.close()
+        if bridge is not None:
+            bridge.stop()
     return {"samples": n, "published": published, "seconds": time.perf_counter() - t_wall0}
 
 

@@ -228,6 +228,12 @@ SCHEMA = {
                                "loop for 50 ms a second: turn it off for the run (root; restored on exit), or "
                                "keep it (the loop then sleeps half of every period)", choices=("disable", "keep")),
     },
+    "foxglove": {
+        "enabled": Param(False, "bool", "", "Foxglove WebSocket server with the telemetry (foxglove-sdk)"),
+        "host": Param("127.0.0.1", "str", "", "address to listen on"),
+        "port": Param(8765, "int", "", "0: any free port", min=0, max=65535),
+        "allow_remote": Param(False, "bool", "", "permit a host other than loopback"),
+    },
     "telemetry": {
         "enabled": Param(True, "bool", "", "ZeroMQ PUB of decimated samples"),
         "endpoint": Param("tcp://127.0.0.1:9872", "str", "", "PUB endpoint (PlotJuggler's default port)"),

@@ -49,7 +49,7 @@ def sample_payload(t, seq, pose, ref, i, i_cmd, dac_v, lateness_us, exec_us):
 
 
 class TelemetryPublisher(threading.Thread):
-    def __init__(self, context, config, ring, layout, status, rate_hz, controller_offsets, status_fn):
+    def __init__(self, context, config, ring, layout, status, rate_hz, controller_offsets, status_fn, bridge=None):
         super().__init__(name="maglevd-telemetry", daemon=True)
         tel = config["telemetry"]
         self.endpoint = tel["endpoint"]
@@ -63,6 +63,7 @@ class TelemetryPublisher(threading.Thread):
         self.dac_lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
         self.controller_offsets = controller_offsets     # bank index -> offset of its state in ctrl
         self.status_fn = status_fn
+        self.bridge = bridge                             # maglevd.foxglove_bridge, or None
         self.sent = 0
         self.dropped = 0
         self._halt = threading.Event()
@@ -78,6 +79,8 @@ class TelemetryPublisher(threading.Thread):
                               timing[0] * 1e-3, timing[1] * 1e-3)
 
     def _send(self, topic, payload):
+        if self.bridge is not None:
+            self.bridge.publish(topic, payload)
         try:
             self.sock.send_multipart([topic, msgpack.packb(payload)], flags=zmq.NOBLOCK)
             self.sent += 1
@@ -106,6 +109,8 @@ class TelemetryPublisher(threading.Thread):
                 next_status = now + 0.5
             self._halt.wait(0.001)
         self.sock.close(0)
+        if self.bridge is not None:
+            self.bridge.stop()
 
     def stop(self):
         self._halt.set()
