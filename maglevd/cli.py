@@ -180,7 +180,9 @@ def cmd_stop(args):
 
 def _format_status(st):
     lat, exe = st["lateness_us"], st["exec_us"]
-    lines = [f"state       {st['state']}{' (fault: ' + st['fault'] + ')' if st.get('fault') else ''}   pid {st['pid']}",
+    fault = st.get("fault")
+    cause = f" (fault: {fault['cause']}, channel {fault['channel']}, sample {fault['sample']})" if fault else ""
+    lines = [f"state       {st['state']}{cause}   pid {st['pid']}",
              f"loop        {st['rate_hz']:.0f} Hz, {st['cycles']} cycles, {st['overruns']} overruns, "
              f"{st['skipped']} skipped",
              f"lateness    p50 {lat['p50']:.1f}  p99 {lat['p99']:.1f}  p99.9 {lat['p999']:.1f}  max {lat['max']:.1f} us",
@@ -251,6 +253,52 @@ def cmd_switch(args):
     if not reply.get("ok"):
         return _fail(reply.get("error"))
     print(f"maglevd: controller {reply['controller']} from sample {reply['applied_at_sample']}")
+    return 0
+
+
+def cmd_reset(args):
+    reply = _ask(args, {"cmd": "reset"})
+    if reply is None:
+        return 1
+    if not reply.get("ok"):
+        print(f"maglevd: reset refused: {reply.get('error')}", file=sys.stderr)
+        return 1
+    print(f"maglevd: {reply.get('detail') or 'fault cleared at sample ' + str(reply['applied_at_sample'])}")
+    return 0
+
+
+def cmd_recover(args):
+    from maglevd.recover import RecoverError, recover_log
+    try:
+        r = recover_log(args.file, args.output)
+    except RecoverError as e:
+        return _fail(e)
+    state = "was complete" if r["complete"] else f"cut off ({r.get('stopped') or 'damaged'})"
+    print(f"maglevd recover: {args.file} {state}: {r['samples']} samples in {r['chunks']} complete chunks -> "
+          f"{args.output}; lost {r['lost_bytes']} bytes, about {r['estimated_lost_samples']} samples "
+          "(at least: a block still in memory at the crash is not counted)")
+    return 0
+
+
+def cmd_plot(args):
+    from maglevd.log_reader import LogError
+    from maglevd.plot import plot_log
+    try:
+        print(f"maglevd plot: {plot_log(args.file, args.output, truth=args.truth)}")
+    except (LogError, ValueError) as e:
+        return _fail(e)
+    return 0
+
+
+def cmd_export(args):
+    from maglevd.export import export_log
+    from maglevd.log_reader import LogError
+    out = args.output or os.path.splitext(args.file)[0] + "." + args.format
+    try:
+        r = export_log(args.file, out, args.format)
+    except (LogError, ValueError, RuntimeError) as e:
+        return _fail(e)
+    print(f"maglevd export: {r['rows']} rows x {len(r['columns'])} columns -> {r['path']}")
     return 0
 
 
@@ -349,6 +397,22 @@ def build_parser():
     p = client(sub.add_parser("switch", help="switch the controller (bumpless): none, pid, pid_naive, adaptive"))
     p.add_argument("name")
     p.set_defaults(func=cmd_switch)
+    p = client(sub.add_parser("reset", help="re-arm after a fault, once its cause is gone"))
+    p.set_defaults(func=cmd_reset)
+    p = sub.add_parser("recover", help="rebuild a log cut off by a crash from its complete chunks")
+    p.add_argument("file")
+    p.add_argument("-o", "--output", required=True)
+    p.set_defaults(func=cmd_recover)
+    p = sub.add_parser("plot", help="pose, currents, DAC volts and timing of a log, with the report's figures")
+    p.add_argument("file")
+    p.add_argument("-o", "--output", required=True, help="PNG file")
+    p.add_argument("--truth", action="store_true", help="figures from the simulator's true pose")
+    p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("export", help="a log as a table: csv or parquet")
+    p.add_argument("file")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv")
+    p.add_argument("-o", "--output", help="default: the log's name with the format's extension")
+    p.set_defaults(func=cmd_export)
     p = client(sub.add_parser("watch", help="live terminal view of the telemetry"))
     p.add_argument("--telemetry", help="telemetry endpoint (default: ask the daemon)")
     p.add_argument("--duration", type=float)

@@ -80,8 +80,9 @@ def _check_events(key, v, source):
     for i, ev in enumerate(v):
         where = f"{key}[{i}]"
         if not isinstance(ev, dict):
-            raise ConfigError(f"{source}: {where}: expected a mapping {{t, kind, channel, value}}, got {ev!r}")
-        extra = set(ev) - {"t", "kind", "channel", "value"}
+            raise ConfigError(f"{source}: {where}: expected a mapping {{t, kind, channel, value, duration}}, "
+                              f"got {ev!r}")
+        extra = set(ev) - {"t", "kind", "channel", "value", "duration"}
         if extra:
             raise ConfigError(f"{source}: {where}: unknown key '{sorted(extra)[0]}'")
         if ev.get("kind") not in EVENT_KINDS:
@@ -90,6 +91,7 @@ def _check_events(key, v, source):
             if field not in ev:
                 raise ConfigError(f"{source}: {where}.{field}: missing")
         t = _check_number(f"{where}.t", ev["t"], Param(0, "float", min=0.0), source)
+        duration = _check_number(f"{where}.duration", ev.get("duration", 0.0), Param(0, "float", min=0.0), source)
         value = _check_number(f"{where}.value", ev["value"], Param(0, "float"), source)
         _, n_channels = EVENT_KINDS[ev["kind"]]
         channel = 0
@@ -100,7 +102,7 @@ def _check_events(key, v, source):
                                     source, integer=True)
         if ev["kind"] == "payload_step" and value < 0:
             raise ConfigError(f"{source}: {where}.value: payload mass must be >= 0, got {value!r}")
-        out.append({"t": t, "kind": ev["kind"], "channel": channel, "value": value})
+        out.append({"t": t, "kind": ev["kind"], "channel": channel, "value": value, "duration": duration})
     return out
 
 

@@ -1,7 +1,8 @@
 """The control endpoint: ZeroMQ REP, msgpack requests, one reply each.
 
 Requests are maps with a "cmd": ping, status, set_gains {values: {key: value}},
-switch {controller: name}, stop.  Replies are maps with "ok" and either the
+switch {controller: name}, reset (re-arm after a fault, once its cause is
+gone), stop.  Replies are maps with "ok" and either the
 result or "error" (a sentence naming what was wrong).  Anything malformed,
 oversized or unknown gets an error reply; the loop is never touched by a
 request that failed validation.
@@ -12,7 +13,7 @@ import msgpack
 import zmq
 
 MAX_REQUEST_BYTES = 64 * 1024
-COMMANDS = ("ping", "status", "set_gains", "switch", "stop")
+COMMANDS = ("ping", "status", "set_gains", "switch", "reset", "stop")
 
 
 def _error(text):
@@ -64,6 +65,8 @@ class ControlServer(threading.Thread):
                 if not isinstance(req.get("controller"), str):
                     return _error("switch needs 'controller': a controller name")
                 return self.api.switch(req["controller"])
+            if cmd == "reset":
+                return self.api.reset()
             if cmd == "stop":
                 self.api.request_stop("control request")
                 return {"ok": True}

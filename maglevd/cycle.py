@@ -7,6 +7,7 @@ cycle knows neither the simulator nor any particular controller.
     io   = (conv, adc_zero_v, adc_scale, geometry)     card scaling, sensor geometry
     buf  = (adc_codes, si, pose, amp_volts, dac_codes, aux)   preallocated scratch
     ctrl = (gains, state)
+    safety = (limits, state)                          maglevd.safety.monitor
 
 These two entry points are compiled once per process (cache=False): numba's
 cache keys a function that takes dispatchers by their identity, and its index
@@ -16,29 +17,38 @@ done during warm-up before the loop is armed.
 """
 from numba import njit
 
-from hal.channels import adc_codes_to_si, volts_to_dac_codes
+from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
 from maglevd.kinematics import pose_from_gaps
+from maglevd.safety.monitor import SAFE_CODE, safety_step
 
 
 @njit(cache=False, nogil=True)
-def controller_outputs(control, io, ctrl, adc, si, pose, volts, dac, t):
-    """ADC codes -> SI -> pose -> controller -> DAC codes: the part of the cycle
-    that `maglevd replay --verify` re-runs on logged ADC codes."""
+def controller_outputs(control, io, ctrl, safety, adc, si, pose, volts, dac, t, seq):
+    """ADC codes -> SI -> pose -> controller -> safety -> DAC codes: the part of
+    the cycle that `maglevd replay --verify` re-runs on logged ADC codes.
+    Returns the safety monitor's latched fault code; while it is set the DAC
+    codes are the safe state (0 V)."""
     conv, adc_zero, adc_scale, geometry = io
     gains, state = ctrl
+    limits, sstate = safety
     adc_codes_to_si(adc, conv, adc_zero, adc_scale, si)
     pose_from_gaps(si[0:5], geometry, pose)
     control(t, pose, si[5:10], gains, state, volts)
     volts_to_dac_codes(volts, conv, dac)
+    fault = safety_step(adc, conv[ADC_LSB], si, pose, volts, limits, sstate, seq, t)
+    if fault != 0:
+        for k in range(dac.shape[0]):
+            dac[k] = SAFE_CODE
+    return fault
 
 
 @njit(cache=False, nogil=True)
-def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, seq, row):
-    """One sample at time t; the sample is written into row."""
+def control_cycle(read_adc, write_dac, control, dev, io, ctrl, safety, buf, t, seq, row):
+    """One sample at time t; the sample is written into row; returns the fault code."""
     gains, state = ctrl
     adc, si, pose, volts, dac, aux = buf
     read_adc(dev, t, adc, aux)
-    controller_outputs(control, io, ctrl, adc, si, pose, volts, dac, t)
+    fault = controller_outputs(control, io, ctrl, safety, adc, si, pose, volts, dac, t, seq)
     write_dac(dev, t, dac)
     n_adc, n_dac, n_aux = adc.shape[0], dac.shape[0], aux.shape[0]
     row[0] = t
@@ -59,23 +69,26 @@ def control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t, seq, row)
     c += n_aux
     for j in range(state.shape[0]):
         row[c + j] = state[j]
+    c += state.shape[0]
+    row[c + 2] = fault
+    return fault
 
 
 @njit(cache=False, nogil=True)
-def recompute_dac(control, io, ctrl, adc_codes, t, buf, dac_out):
+def recompute_dac(control, io, ctrl, safety, adc_codes, t, seq0, buf, dac_out):
     """DAC codes the controller gives for logged ADC codes adc_codes[k] at times t[k]."""
     adc, si, pose, volts, dac, aux = buf
     for k in range(adc_codes.shape[0]):
         for j in range(adc.shape[0]):
             adc[j] = adc_codes[k, j]
-        controller_outputs(control, io, ctrl, adc, si, pose, volts, dac, t[k])
+        controller_outputs(control, io, ctrl, safety, adc, si, pose, volts, dac, t[k], seq0 + k)
         for j in range(dac.shape[0]):
             dac_out[k, j] = dac[j]
 
 
 @njit(cache=False, nogil=True)
-def run_lockstep(read_adc, write_dac, control, dev, io, ctrl, buf, rate_hz, first_seq, rows):
+def run_lockstep(read_adc, write_dac, control, dev, io, ctrl, safety, buf, rate_hz, first_seq, rows):
     """rows.shape[0] cycles at t = seq / rate_hz: the simulated clock, no waiting."""
     for k in range(rows.shape[0]):
         seq = first_seq + k
-        control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, seq / rate_hz, seq, rows[k])
+        control_cycle(read_adc, write_dac, control, dev, io, ctrl, safety, buf, seq / rate_hz, seq, rows[k])

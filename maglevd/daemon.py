@@ -27,6 +27,8 @@ from maglevd.log_drain import LogDrain
 from maglevd.loop_setup import make_card
 from hal.rt_clock import timespec
 from maglevd.rt_loop import run_realtime
+from maglevd.safety import faults
+from maglevd.safety.monitor import S_CHANNEL, S_LATCH, S_SAMPLE, build_limits, new_state as new_safety_state
 from maglevd.sample_log import LoggedController, SampleLog
 from maglevd.sample_row import RowLayout
 from maglevd.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
@@ -39,11 +41,12 @@ SWITCH_NAMES = {"none": "none", "pid": None, "pid_kinematic": "pid_kinematic", "
 def _loop_arrays(config, card):
     ch = card.channels
     gains, state = bank.make_bank_arrays(config)
+    safety = (build_limits(config), new_safety_state())
     io = (ch.converter(), ch.adc_zero_v, ch.adc_scale, geometry(config["kinematics"]))
     buf = (np.zeros(ch.n_adc, np.int32), np.zeros(ch.n_adc), np.zeros(5), np.zeros(ch.n_dac),
            np.zeros(ch.n_dac, np.int32), np.zeros(card.n_aux))
     layout = RowLayout(ch.n_adc, ch.n_dac, card.n_aux, state.shape[0])
-    return (gains, state), io, buf, layout
+    return (gains, state), safety, io, buf, layout
 
 
 def _params(config, max_cycles):
@@ -92,12 +95,12 @@ class Daemon:
         t0 = time.perf_counter()
         card = make_card(self.config)
         card.open()
-        ctrl, io, buf, layout = _loop_arrays(self.config, card)
+        ctrl, safety, io, buf, layout = _loop_arrays(self.config, card)
         ring = np.zeros((64, layout.width))
         status, timing = sh.new_status(), sh.new_timing()
         mailbox = sh.new_mailbox(bank.G_END)
-        run_realtime(card.read_adc, card.write_dac, card.safe_output, bank.step, card.device, io, ctrl, buf, ring,
-                     layout.timing.start, status, mailbox, timing, _params(self.config, 20), timespec())
+        run_realtime(card.read_adc, card.write_dac, card.safe_output, bank.step, card.device, io, ctrl, safety, buf,
+                     ring, layout.timing.start, status, mailbox, timing, _params(self.config, 20), timespec())
         card.close()
         return time.perf_counter() - t0
 
@@ -128,7 +131,7 @@ class Daemon:
         return log
 
     # -- the API the control server calls -----------------------------------------------
-    def _post(self, kind, index, data):
+    def _post(self, kind, index, data, require_running=True):
         with self._mailbox_lock:
             mb = self.mailbox
             n = len(data)
@@ -139,7 +142,9 @@ class Daemon:
             mb[sh.MB_SEQ] = seq                      # published last
             deadline = time.monotonic() + 2.0
             while int(self.status[sh.APPLIED]) != seq:
-                if int(self.status[sh.STATE]) != sh.RUNNING or time.monotonic() > deadline:
+                state = int(self.status[sh.STATE])
+                stopped = state in (sh.STOPPING, sh.STOPPED) or (require_running and state != sh.RUNNING)
+                if stopped or time.monotonic() > deadline:
                     return None
                 time.sleep(0.0005)
             return int(self.status[sh.APPLIED_SAMPLE])
@@ -188,6 +193,25 @@ class Daemon:
             time.sleep(0.0005)
         return float(row[0]) if int(row[1]) == seq else seq / self.rate
 
+    def fault_detail(self):
+        code = int(self.safety[1][S_LATCH])
+        if code == 0:
+            return None
+        return {"cause": faults.NAMES[code], "what": faults.WHAT.get(code, ""),
+                "channel": int(self.safety[1][S_CHANNEL]), "sample": int(self.safety[1][S_SAMPLE])}
+
+    def reset(self):
+        if int(self.status[sh.STATE]) != sh.FAULT:
+            return {"ok": True, "detail": "no fault to reset"}
+        fault = self.fault_detail()
+        _, fresh = bank.make_bank_arrays(self.config, active=int(self.ctrl[0][bank.ACTIVE]))
+        sample = self._post(sh.CMD_RESET, 0, fresh, require_running=False)
+        if sample is None or int(self.status[sh.RESET_REFUSED]):
+            return {"ok": False, "error": f"the cause of the fault is still present ({fault['cause'] if fault else '?'})"
+                                          "; the outputs stay safe"}
+        self.drain.event("reset", {"cleared": fault, "sample": sample}, t=self._sample_time(sample))
+        return {"ok": True, "applied_at_sample": sample, "cleared": fault}
+
     def request_stop(self, reason):
         self.stop_reason = self.stop_reason or reason
         self.status[sh.STOP_REQUEST] = 1
@@ -217,7 +241,7 @@ class Daemon:
             "state": sh.STATE_NAMES[int(st[sh.STATE])], "pid": self.pid, "version": __version__,
             "uptime_s": time.time() - self.started_at, "rate_hz": self.rate,
             "cycles": int(st[sh.CYCLES]), "overruns": int(st[sh.OVERRUNS]), "skipped": int(st[sh.SKIPPED]),
-            "fault": sh.FAULT_NAMES[int(st[sh.FAULT_CODE])] or None,
+            "fault": self.fault_detail(),
             "lateness_us": {"p50": lat[0], "p99": lat[1], "p999": lat[2], "max": st[sh.LATE_MAX] / 1e3},
             "exec_us": {"p50": exe[0], "p99": exe[1], "p999": exe[2], "max": st[sh.EXEC_MAX] / 1e3},
             "samples_logged": self.drain.samples_logged, "dropped_log": self.drain.dropped,
@@ -236,7 +260,8 @@ class Daemon:
         self.features.update(rt_features.request_for_loop_thread(self.config["daemon"]))
         try:
             run_realtime(self.card.read_adc, self.card.write_dac, self.card.safe_output, bank.step,
-                         self.card.device, self.io, self.ctrl, self.buf, self.ring, self.layout.timing.start,
+                         self.card.device, self.io, self.ctrl, self.safety, self.buf, self.ring,
+                         self.layout.timing.start,
                          self.status, self.mailbox, self.timing, self.params, timespec())
         except Exception as e:        # never leaves the stage powered on a Python error
             self.loop_error = e
@@ -268,7 +293,7 @@ class Daemon:
                 self.features["rt_throttling"] = rt_features.describe_throttling()
             self.card = make_card(self.config)
             self.card.open()
-            self.ctrl, self.io, self.buf, self.layout = _loop_arrays(self.config, self.card)
+            self.ctrl, self.safety, self.io, self.buf, self.layout = _loop_arrays(self.config, self.card)
             cap = int(self.config["daemon"]["ring_seconds"] * self.rate)
             self.ring = np.zeros((cap, self.layout.width))
             self.ring[:, 1] = -1                       # no row is valid before it is written
@@ -277,7 +302,7 @@ class Daemon:
             max_cycles = int(round(self.duration_s * self.rate)) if self.duration_s else 0
             self.params = _params(self.config, max_cycles)      # after the throttling decision (spin)
             lg = self.config["log"]
-            self.drain = LogDrain(self._open_log, self.ring, self.status, lg["chunk_samples"],
+            self.drain = LogDrain(self._open_log, self.ring, self.status, self.safety[1], lg["chunk_samples"],
                                   int(lg["rotate_mb"] * 1e6), lg["rotate_s"])
             self.drain.event("config", {"warm_up_s": round(compile_s, 3), "controller": self.active_controller()})
             self.context = zmq.Context()
@@ -328,8 +353,8 @@ class Daemon:
             notifier.stopping()          # (again, if a stop request already said so)
             if pinger:
                 pinger.stop()
-            state = int(self.status[sh.STATE])
-            detail = {"reason": self.stop_reason or ("fault" if state == sh.FAULT else "duration"),
+            faulted = int(self.safety[1][S_LATCH]) != 0
+            detail = {"reason": self.stop_reason or "duration", "fault": self.fault_detail(),
                       "cycles": int(self.status[sh.CYCLES]), "overruns": int(self.status[sh.OVERRUNS])}
             if self.loop_error:
                 detail["error"] = repr(self.loop_error)
@@ -343,7 +368,7 @@ class Daemon:
             self.drain.join()
             self.drain.close()
             self.card.close()
-            return 3 if state == sh.FAULT else 0
+            return 3 if faulted else 0
         finally:
             rt_features.restore_throttling(self._restore_throttling)
             notifier.close()

@@ -12,14 +12,17 @@ import time
 
 import numpy as np
 
-from maglevd.rt_shared import CYCLES, FAULT_CODE, FAULT_NAMES, STATE, STATE_NAMES
+from maglevd.rt_shared import CYCLES, STATE, STATE_NAMES
+from maglevd.safety import faults
+from maglevd.safety.monitor import S_CHANNEL, S_LATCH, S_SAMPLE
 
 
 class LogDrain(threading.Thread):
-    def __init__(self, open_log, ring, status, block_rows, rotate_bytes=0, rotate_s=0.0):
+    def __init__(self, open_log, ring, status, safety_state, block_rows, rotate_bytes=0, rotate_s=0.0):
         """open_log(part) -> SampleLog for file number `part` (0, 1, ...)."""
         super().__init__(name="maglevd-logger", daemon=True)
         self.open_log, self.ring, self.status = open_log, ring, status
+        self.safety_state = safety_state
         self.block_rows = block_rows
         self.rotate_bytes, self.rotate_s = rotate_bytes, rotate_s
         self.part = 0
@@ -74,9 +77,15 @@ class LogDrain(threading.Thread):
         state = int(self.status[STATE])
         if state != self._state:
             detail = {"state": STATE_NAMES[state]}
-            if FAULT_NAMES[int(self.status[FAULT_CODE])]:
-                detail["fault"] = FAULT_NAMES[int(self.status[FAULT_CODE])]
-            self.event("fault" if detail.get("fault") else "state", detail)
+            code = int(self.safety_state[S_LATCH])
+            t = None
+            if state == 5 and code:             # FAULT: name the cause, at the sample that tripped
+                sample = int(self.safety_state[S_SAMPLE])
+                detail.update(cause=faults.NAMES[code], what=faults.WHAT.get(code, ""),
+                              channel=int(self.safety_state[S_CHANNEL]), sample=sample)
+                row = self.ring[sample % self.ring.shape[0]]
+                t = float(row[0]) if int(row[1]) == sample else None
+            self.event("fault" if state == 5 else "state", detail, t=t)
             self._state = state
 
     def _maybe_rotate(self):

@@ -45,7 +45,7 @@ TRUTH_MESSAGE = FixedProtoMessage("maglevd.SimTruth", (
     Field("t", "double"),
     *(Field(name, "double") for name in DOF_NAMES),
     *(Field(name + "_dot", "double") for name in DOF_NAMES),
-    Field("i", "double[]", 5)))
+    Field("i", "double[]", 5), Field("card_watchdog_trips", "double")))
 
 
 TIMING_MESSAGE = FixedProtoMessage("maglevd.Timing", (
@@ -71,7 +71,7 @@ def sample_columns(rows, layout):
 def truth_columns(rows, layout):
     """/sim/truth columns from the sim card's aux values (sim_plant.stage.truth)."""
     aux = rows[:, layout.aux]
-    cols = {"t": rows[:, 0], "i": aux[:, 10:15]}
+    cols = {"t": rows[:, 0], "i": aux[:, 10:15], "card_watchdog_trips": aux[:, 15]}
     for k, name in enumerate(DOF_NAMES):
         cols[name] = aux[:, k]
         cols[name + "_dot"] = aux[:, 5 + k]

@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from maglevd.config import read_yaml
 from maglevd.controllers.registry import controller_module
 from maglevd.log_format import (
-    TRUTH_MESSAGE, controller_message, controller_topic, sample_message,
+    TIMING_MESSAGE, TRUTH_MESSAGE, controller_message, controller_topic, sample_message,
 )
 
 
@@ -45,7 +45,7 @@ class Log:
         name = module.__name__.rsplit(".", 1)[-1]
         hal = self.config["hal"]
         self.messages = {"/maglev/sample": sample_message(len(hal["adc_names"]), len(hal["dac_names"])),
-                         "/sim/truth": TRUTH_MESSAGE,
+                         "/sim/truth": TRUTH_MESSAGE, "/maglev/timing": TIMING_MESSAGE,
                          controller_topic(name): controller_message(name, module.STATE)}
         self.controller_topic = controller_topic(name)
 

@@ -12,6 +12,7 @@ from hal.channels import ChannelMap
 from hal.sim_card import SimCard
 from maglevd.controllers.registry import controller_module, make_arrays
 from maglevd.kinematics import geometry
+from maglevd.safety.monitor import build_limits, new_state
 from maglevd.sample_row import RowLayout
 
 
@@ -21,6 +22,7 @@ class Loop:
     controller: object      # module with step(...), GAINS, STATE (maglevd.controllers)
     io: tuple
     ctrl: tuple
+    safety: tuple           # (limits, state), maglevd.safety.monitor
     buf: tuple
     layout: RowLayout
     rate_hz: float
@@ -37,7 +39,7 @@ def make_card(config):
     if config["hal"]["backend"] == "sim":
         sim = config["sim"]
         return SimCard(channels, config["plant"], config["loop"]["rate_hz"], sim["substeps"], sim["seed"],
-                       sim["events"])
+                       sim["events"], config["hal"]["card_watchdog_ms"] * 1e-3)
     raise ValueError(f"hal.backend: unknown backend {config['hal']['backend']!r}")
 
 
@@ -49,5 +51,5 @@ def make_loop(config, card):
     buf = (np.zeros(ch.n_adc, np.int32), np.zeros(ch.n_adc), np.zeros(5), np.zeros(ch.n_dac),
            np.zeros(ch.n_dac, np.int32), np.zeros(card.n_aux))
     gains, state = make_arrays(config, controller)
-    return Loop(card, controller, io, (gains, state), buf,
+    return Loop(card, controller, io, (gains, state), (build_limits(config), new_state()), buf,
                 RowLayout(ch.n_adc, ch.n_dac, card.n_aux, controller.STATE.size), config["loop"]["rate_hz"])

@@ -16,6 +16,8 @@ import yaml
 from maglevd.cycle import run_lockstep
 from maglevd.loop_setup import make_card, make_loop
 from maglevd.progress import Progress
+from maglevd.safety import faults
+from maglevd.safety.monitor import S_CHANNEL, S_SAMPLE
 from maglevd.sample_log import LoggedController, SampleLog
 
 
@@ -30,6 +32,20 @@ class SimResult:
 
 def _derived_metadata(derived):
     return {name: f"{value:.9g} {unit}  ({how})" for name, (value, unit, how) in derived.items()}
+
+
+def _log_fault(log, loop, rows):
+    """A `fault` event when the safety monitor latched within this block."""
+    col = rows[:, loop.layout.fault]
+    if col[-1] == 0 or (col[0] != 0 and getattr(loop, "_fault_logged", False)):
+        return
+    k = int(np.argmax(col != 0))
+    code = int(col[k])
+    state = loop.safety[1]
+    log.event(float(rows[k, 0]), "fault", json.dumps({
+        "cause": faults.NAMES[code], "what": faults.WHAT.get(code, ""), "channel": int(state[S_CHANNEL]),
+        "sample": int(state[S_SAMPLE])}))
+    loop._fault_logged = True
 
 
 def run_sim(config, duration_s, out_path, progress=True):
@@ -60,8 +76,9 @@ def run_sim(config, duration_s, out_path, progress=True):
             while done < n_total:
                 n = min(block, n_total - done)
                 rows = np.empty((n, loop.layout.width))
-                run_lockstep(read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.buf, rate, done,
+                run_lockstep(read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, done,
                              rows)
+                _log_fault(log, loop, rows)
                 log.submit(rows)
                 done += n
                 if bar:

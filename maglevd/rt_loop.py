@@ -6,27 +6,41 @@ pending mailbox command, run maglevd.cycle.control_cycle into the next ring
 row, record wake-up lateness and execution time, publish the row.  Overrun
 policy: skip the missed deadlines (POLICY_SKIP) or run them back to back
 (POLICY_CATCH_UP).  fault_after consecutive overruns, after `grace` cycles,
-raise a fault: outputs safe, state FAULT.  On stop or fault the card's safe
-output is driven before returning.
+raise a fault.  Any fault (these, or the safety monitor's, maglevd.safety)
+latches: the outputs stay at the safe state, the state is FAULT, and the loop
+keeps cycling and monitoring until a reset finds the cause gone.  On stop the
+card's safe output is driven before returning.
 """
 from numba import njit
 
 from maglevd.cycle import control_cycle
 from maglevd.controllers.bank import ACTIVE, G_BOUNDS, PENDING
+from maglevd.safety import faults
+from maglevd.safety.monitor import latch, try_reset
 from hal.rt_clock import monotonic_ns, sleep_until_ns
 from maglevd.rt_shared import (
-    APPLIED, APPLIED_SAMPLE, ARMED, CMD_GAINS, CMD_SWITCH, CONSECUTIVE, CYCLES, EXEC_MAX, FAULT, FAULT_CODE,
-    FAULT_OVERRUNS, LAST_WAKE_NS, LATE_MAX, MB_DATA, MB_INDEX, MB_KIND, MB_LEN, MB_SEQ, N_BINS, OVERRUNS,
+    APPLIED, APPLIED_SAMPLE, ARMED, CMD_GAINS, CMD_RESET, CMD_SWITCH, CONSECUTIVE, RESET_REFUSED, CYCLES, EXEC_MAX, FAULT, FAULT_CODE,
+    LAST_WAKE_NS, LATE_MAX, MB_DATA, MB_INDEX, MB_KIND, MB_LEN, MB_SEQ, N_BINS, OVERRUNS,
     P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES, P_PERIOD_NS, P_POLICY, P_SPIN_NS, POLICY_SKIP, RUNNING, SKIPPED,
     STATE, STOP_REQUEST, STOPPED, STOPPING, T0_NS,
 )
 
 
 @njit(nogil=True)
-def _apply_mailbox(mailbox, gains, status, seq):
+def _apply_mailbox(mailbox, gains, state, sstate, status, seq):
     kind = int(mailbox[MB_KIND])
     index = int(mailbox[MB_INDEX])
-    if kind == CMD_GAINS:
+    if kind == CMD_RESET:                       # payload: a fresh controller state
+        if try_reset(sstate):
+            for j in range(int(mailbox[MB_LEN])):
+                state[j] = mailbox[MB_DATA + j]
+            status[FAULT_CODE] = 0
+            status[CONSECUTIVE] = 0
+            status[STATE] = RUNNING
+            status[RESET_REFUSED] = 0
+        else:
+            status[RESET_REFUSED] = 1
+    elif kind == CMD_GAINS:
         start = G_BOUNDS[index]
         for j in range(int(mailbox[MB_LEN])):
             gains[start + j] = mailbox[MB_DATA + j]
@@ -49,10 +63,11 @@ def _record(hist, row, value_ns):
 
 
 @njit(nogil=True)
-def run_realtime(read_adc, write_dac, safe_output, control, dev, io, ctrl, buf, ring, timing_col, status,
+def run_realtime(read_adc, write_dac, safe_output, control, dev, io, ctrl, safety, buf, ring, timing_col, status,
                  mailbox, timing, params, ts):
-    """Run until status[STOP_REQUEST], params[P_MAX_CYCLES] cycles, or a fault."""
-    gains = ctrl[0]
+    """Run until status[STOP_REQUEST] or params[P_MAX_CYCLES] cycles."""
+    gains, cstate = ctrl
+    sstate = safety[1]
     period = params[P_PERIOD_NS]
     spin = params[P_SPIN_NS]
     cap = ring.shape[0]
@@ -79,10 +94,13 @@ def run_realtime(read_adc, write_dac, safe_output, control, dev, io, ctrl, buf, 
         late = wake - deadline
         status[LAST_WAKE_NS] = wake
         if int(mailbox[MB_SEQ]) != status[APPLIED]:
-            _apply_mailbox(mailbox, gains, status, seq)
+            _apply_mailbox(mailbox, gains, cstate, sstate, status, seq)
         row = ring[seq % cap]
         t_last = (wake - t0) * 1e-9
-        control_cycle(read_adc, write_dac, control, dev, io, ctrl, buf, t_last, seq, row)
+        fault = control_cycle(read_adc, write_dac, control, dev, io, ctrl, safety, buf, t_last, seq, row)
+        if fault != 0 and status[STATE] != FAULT:
+            status[FAULT_CODE] = fault
+            status[STATE] = FAULT
         end = monotonic_ns(ts)
         exec_ns = end - wake
         row[timing_col] = late
@@ -104,10 +122,7 @@ def run_realtime(read_adc, write_dac, safe_output, control, dev, io, ctrl, buf, 
                 deadline += missed * period
                 status[SKIPPED] += missed
             if seq > params[P_GRACE] and status[CONSECUTIVE] >= params[P_FAULT_AFTER]:
-                status[FAULT_CODE] = FAULT_OVERRUNS
-                status[STATE] = FAULT
-                safe_output(dev, t_last)
-                return
+                latch(sstate, faults.OVERRUNS, -1, seq)     # the next cycle writes the safe state
         else:
             status[CONSECUTIVE] = 0
     status[STATE] = STOPPING

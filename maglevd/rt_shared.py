@@ -22,16 +22,15 @@ STATE_NAMES = ("idle", "armed", "running", "stopping", "stopped", "fault")
 
 # status fields
 STATE, CYCLES, OVERRUNS, CONSECUTIVE, SKIPPED, LATE_MAX, EXEC_MAX = range(7)
-APPLIED, APPLIED_SAMPLE, FAULT_CODE, STOP_REQUEST, T0_NS, LAST_WAKE_NS = range(7, 13)
-N_STATUS = 13
+APPLIED, APPLIED_SAMPLE, FAULT_CODE, STOP_REQUEST, T0_NS, LAST_WAKE_NS, RESET_REFUSED = range(7, 14)
+N_STATUS = 14
 
-FAULT_NONE, FAULT_OVERRUNS = 0, 1
-FAULT_NAMES = ("", "overruns")
+# fault codes and names: maglevd.safety.faults
 
 # mailbox fields
 MB_SEQ, MB_KIND, MB_INDEX, MB_LEN = range(4)
 MB_DATA = 4
-CMD_GAINS, CMD_SWITCH = 1, 2
+CMD_GAINS, CMD_SWITCH, CMD_RESET = 1, 2, 3
 
 # params
 P_PERIOD_NS, P_SPIN_NS, P_POLICY, P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES = range(6)

@@ -1,7 +1,8 @@
 """Column layout of one loop sample, as the loop writes it into float64 rows.
 
     t, seq, adc[n_adc], dac[n_dac], pose[5], i[5], aux[n_aux], ctrl[n_ctrl],
-    timing[2] (wake-up lateness, execution time, ns; the real-time loop fills them)
+    timing[3] (wake-up lateness, execution time in ns, filled by the real-time loop;
+               the safety monitor's latched fault code)
 Codes are exact integers in float64.  The logger turns rows into
 /maglev/sample, /sim/truth (from aux) and /maglev/controller (the controller's
 state after the sample) messages.
@@ -17,5 +18,6 @@ class RowLayout:
         self.i = slice(self.pose.stop, self.pose.stop + 5)
         self.aux = slice(self.i.stop, self.i.stop + n_aux)
         self.ctrl = slice(self.aux.stop, self.aux.stop + n_ctrl)
-        self.timing = slice(self.ctrl.stop, self.ctrl.stop + 2)
+        self.timing = slice(self.ctrl.stop, self.ctrl.stop + 3)
+        self.fault = self.ctrl.stop + 2
         self.width = self.timing.stop

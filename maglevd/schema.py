@@ -141,6 +141,9 @@ SCHEMA = {
         "adc_scale": Param([1.0e-3] * 5 + [1.0] * 5, "floats", "SI/V",
                            "SI units per volt above adc_zero_v (gap sensors m/V, current monitors A/V)", length=10),
         "dac_names": Param(["I1", "I2", "IA", "IC", "ID"], "strs", "", "DAC channel names (amplifier inputs)", length=5),
+        "card_watchdog_ms": Param(5.0, "float", "ms", "the card drives its outputs to 0 V when the loop has not "
+                                  "written for this long (a stalled loop must not hold a coil at full voltage); "
+                                  "0 = off", min=0.0),
     },
     "plant": {
         "carrier_mass": _pos(0.675, "kg", "Table I"),
@@ -195,10 +198,31 @@ SCHEMA = {
         "initial": {name: Param(0.0, "float", "rad" if name in ("theta", "phi", "psi") else "m",
                                 "initial pose", min=-0.05, max=0.05) for name in POSE},
     },
+    "safety": {
+        "enabled": Param(True, "bool", "", "fault detection and the safe state (0 V on every amplifier)"),
+        "gap_v_min": Param(0.02, "float", "V", "a gap sensor below this is out of range or has no signal"),
+        "gap_v_max": Param(1.98, "float", "V", "a gap sensor above this is out of range (2 mm = 2 V)"),
+        "range_samples": Param(5, "int", "", "consecutive samples out of range that make a fault", min=1),
+        "stuck_ms": _pos(10.0, "ms", "a gap sensor code unchanged this long is stuck (noise moves it ~every sample)"),
+        "jump_m": _pos(50e-6, "m", "a gap reading moving more than this per sample (the carrier cannot)"),
+        "jump_samples": Param(3, "int", "", "consecutive jumps that make a fault", min=1),
+        "travel": {name: _pos(value, "rad" if name in ("theta", "phi", "psi") else "m", "pose limit")
+                   for name, value in (("X", 0.95e-3), ("theta", 15e-3), ("Z", 0.95e-3), ("phi", 12e-3),
+                                       ("psi", 14e-3))},
+        "travel_samples": Param(10, "int", "", "consecutive samples beyond the limits", min=1),
+        "coil_threshold_a": _pos(0.05, "A", "current monitor vs RL model residual that counts"),
+        "coil_fraction": Param(0.2, "float", "", "plus this fraction of the modelled current", min=0.0),
+        "coil_ms": _pos(2.0, "ms", "how long the residual must persist"),
+    },
+    "scenario": {
+        "description": Param("", "str", "", "what this config demonstrates (configs/faults/*.yaml)"),
+        "expect_fault": Param(None, "str", "", "the fault the scenario must raise; null: none", nullable=True),
+        "within_samples": Param(0, "int", "", "after the injection, at most this many samples to the fault", min=0),
+    },
     "sim": {
         "substeps": Param(2, "int", "", "RK4 steps per loop period", min=1, max=64),
         "seed": Param(0, "int", "", "noise seed", min=0),
-        "events": Param([], "events", "", "scenario events: {t, kind, channel, value}"),
+        "events": Param([], "events", "", "scenario events: {t, kind, channel, value, duration}"),
     },
     "log": {
         "compression": Param("zstd", "str", "", "MCAP chunk compression", choices=("zstd", "lz4", "none")),

@@ -22,6 +22,8 @@ from maglevd.controllers.registry import controller_module, make_arrays
 from maglevd.cycle import recompute_dac
 from maglevd.kinematics import geometry
 from maglevd.log_reader import Log, LogError
+from maglevd.safety import faults
+from maglevd.safety.monitor import build_limits, latch, new_state, try_reset
 
 
 @dataclass
@@ -35,12 +37,19 @@ class VerifyResult:
 
 
 def _events(log):
-    """(sample, kind, detail dict) of the gain changes and switches, in order."""
+    """(sample before which it applies, kind, detail) of what the loop did to the
+    controller: gain changes, switches, resets, and overrun faults (latched after
+    their sample's cycle), in order."""
     out = []
     for e in log.events():
-        if e.get("kind") in ("gains", "switch"):
+        kind = e.get("kind")
+        if kind in ("gains", "switch", "reset"):
             detail = json.loads(e["detail"])
-            out.append((int(detail["sample"]), e["kind"], detail))
+            out.append((int(detail["sample"]), kind, detail))
+        elif kind == "fault":
+            detail = json.loads(e["detail"])
+            if detail.get("cause") == "overruns":
+                out.append((int(detail["sample"]) + 1, "overruns", detail))
     return sorted(out, key=lambda x: x[0])
 
 
@@ -75,6 +84,7 @@ def verify_log(path):
     io = (ch.converter(), ch.adc_zero_v, ch.adc_scale, geometry(config["kinematics"]))
     buf = (np.zeros(ch.n_adc, np.int32), np.zeros(ch.n_adc), np.zeros(5), np.zeros(ch.n_dac),
            np.zeros(ch.n_dac, np.int32), np.zeros(1))
+    safety = (build_limits(config), new_state())
     adc = np.ascontiguousarray(samples["adc"], dtype=np.int32)
     t = np.ascontiguousarray(samples["t"], dtype=np.float64)
     logged = samples["dac"].astype(np.int32)
@@ -85,7 +95,7 @@ def verify_log(path):
     pending = list(changes)
     for s1 in bounds:
         if s1 > s0:
-            recompute_dac(control, io, (gains, state), adc[s0:s1], t[s0:s1], buf, recomputed[s0:s1])
+            recompute_dac(control, io, (gains, state), safety, adc[s0:s1], t[s0:s1], s0, buf, recomputed[s0:s1])
             bad = np.flatnonzero(np.any(recomputed[s0:s1] != logged[s0:s1], axis=1))
             if len(bad):
                 k = s0 + int(bad[0])
@@ -97,7 +107,15 @@ def verify_log(path):
                                                  f"{div['recomputed']}", div, time.perf_counter() - t_start)
         while pending and pending[0][0] == s1:                 # applied before sample s1, as the loop does
             _, kind, detail = pending.pop(0)
-            if kind == "gains":
+            if kind == "overruns":
+                latch(safety[1], faults.OVERRUNS, -1, s1 - 1)
+            elif kind == "reset":
+                if not try_reset(safety[1]):
+                    return VerifyResult(False, s1, n, f"the log resets a fault at sample {s1} that the "
+                                                      "re-run still sees: the log and the controller disagree")
+                _, fresh = bank.make_bank_arrays(live_config, active=int(gains[bank.ACTIVE]))
+                state[:] = fresh
+            elif kind == "gains":
                 for key, value in detail["values"].items():
                     apply_override(live_config, key, value, "logged gains event")
                 new, _ = bank.make_bank_arrays(live_config, active=int(gains[bank.ACTIVE]))

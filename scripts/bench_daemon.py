@@ -77,7 +77,7 @@ def logger_capacity(width, seconds=3.0):
     from maglevd.config import defaults
     from maglevd.controllers import bank
     ch = ChannelMap.from_config(defaults()["hal"])
-    layout = RowLayout(10, 5, 15, bank.S_END)
+    layout = RowLayout(10, 5, 16, bank.S_END)
     rng = np.random.default_rng(0)
     block = rng.normal(size=(2000, layout.width))
     block[:, layout.ctrl.start] = 1.0

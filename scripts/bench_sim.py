@@ -58,7 +58,7 @@ def loop_speed(substeps, seconds):
     loop = make_loop(config, card)
     rows = np.zeros((2000, loop.layout.width))
     read_adc, write_dac, control = loop.kernels
-    args = (read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.buf, loop.rate_hz)
+    args = (read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.safety, loop.buf, loop.rate_hz)
     run_lockstep(*args, 0, rows[:10])                    # compile
     n_blocks = int(seconds * loop.rate_hz / rows.shape[0])
     t0 = time.perf_counter()

@@ -73,7 +73,8 @@ def table2(workdir, duration):
     results = {}
     for payload in (0.0, 0.25):
         for label, cfg, overrides in CONTROLLERS:
-            ov = dict(overrides, **{"plant.payload_mass": payload})
+            # the controllers alone (the safety monitor would stop the naive partition's payload transient)
+            ov = dict(overrides, **{"plant.payload_mass": payload, "safety.enabled": False})
             name = f"t2_{label.replace(' ', '_').replace(',', '')}_{payload}"
             path = _run("configs/table2.yaml", cfg, ov, duration, workdir, name)
             truth = analyse(path, truth=True)

@@ -161,6 +161,9 @@ def parameter_vector(plant, derived):
     p[L.P_CURMON_GAIN] = c["current_monitor_gain"]
     p[L.P_CURMON_NOISE] = c["current_monitor_noise"]
     p[L.P_SENSOR_OFFSET:L.P_SENSOR_OFFSET + 5] = c["sensor_offsets"]
+    p[L.P_COIL_OPEN_END:L.P_COIL_OPEN_END + 5] = -1.0        # no injected faults
+    p[L.P_AMP_LIMIT:L.P_AMP_LIMIT + 5] = np.inf
+    p[L.P_ADC_GLITCH] = -1.0
     return p
 
 

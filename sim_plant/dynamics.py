@@ -18,7 +18,7 @@ from numba import njit
 
 from sim_plant.layout import (
     CUR, N_COIL, SENS, VEL, X, THETA, Z, PHI, PSI,
-    P_A, P_AMP_CLAMP, P_AMP_GAIN, P_B1, P_B2, P_BACK_EMF, P_DIPOLE,
+    P_A, P_AMP_CLAMP, P_AMP_GAIN, P_AMP_LIMIT, P_AMP_LIMIT_END, P_B1, P_B2, P_BACK_EMF, P_DIPOLE,
     P_EDDY_DAMPING, P_FLOOR_AMP_X, P_FLOOR_AMP_Z, P_FLOOR_FREQ, P_GRAVITY,
     P_IX, P_IY, P_IZ, P_L, P_LEV_TURNS, P_MASS, P_R, P_RDRIFT, P_RDRIFT_T0,
     P_RUBBER_CURRENT, P_SENSOR_AS, P_SENSOR_BS, P_SENSOR_TAU, P_STAB_TURNS,
@@ -155,9 +155,12 @@ def derivative(x, p, t, amp_in, dxdt, q):
     dxdt[VEL + THETA] = total[THETA] / inertia_z
     dxdt[VEL + PHI] = total[PHI] / inertia_y
     dxdt[VEL + PSI] = total[PSI] / inertia_x
-    gain, clamp = p[P_AMP_GAIN], p[P_AMP_CLAMP]
+    gain = p[P_AMP_GAIN]
     for ch in range(N_COIL):
         u = amp_in[ch]
+        clamp = p[P_AMP_CLAMP]
+        if t < p[P_AMP_LIMIT_END + ch]:            # injected fault: the amplifier output is stuck
+            u = p[P_AMP_LIMIT + ch]
         if u > clamp:
             u = clamp
         elif u < -clamp:

@@ -1,22 +1,39 @@
 """Scenario events applied to the simulated stage at given times.
 
-An event table is a float64 array of rows (t, kind, channel, value), sorted by t.
+An event table is a float64 array of rows (t, kind, channel, value, duration),
+sorted by t.  Besides the physical scenarios (payload, offsets, drift) these
+inject faults into the simulated sensors, coils, amplifiers and card.
 """
 import numpy as np
 from numba import njit
 
-from sim_plant.layout import P_CARD_HANG, P_CARRIER_MASS, P_MASS, P_RDRIFT, P_RDRIFT_T0, P_SENSOR_OFFSET
+from sim_plant.layout import (
+    P_ADC_GLITCH, P_AMP_LIMIT, P_AMP_LIMIT_END, P_CARD_HANG, P_CARRIER_MASS, P_COIL_OPEN_END, P_MASS, P_RDRIFT,
+    P_RDRIFT_T0, P_SENSOR_FAULT, P_SENSOR_FEND, P_SENSOR_FVAL, P_SENSOR_OFFSET,
+)
 
 EV_PAYLOAD = 1            # value: payload mass (kg) from t on
 EV_SENSOR_OFFSET = 2      # channel: sensor 0..4, value: calibration offset (m)
 EV_RESISTANCE_DRIFT = 3   # channel: coil 0..4, value: relative drift rate (1/s) from t on
 EV_CARD_HANG = 4          # value: seconds of wall time the I/O card stops answering (wall-clock runs)
+EV_SENSOR_STUCK = 5       # channel: sensor; holds its output for `duration`
+EV_SENSOR_DROPOUT = 6     # channel: sensor; reads 0 V for `duration`
+EV_NOISE_BURST = 7        # channel: sensor; value: extra noise (m rms) for `duration`
+EV_COIL_OPEN = 8          # channel: coil; open circuit for `duration` (0: for good)
+EV_AMP_SATURATION = 9     # channel: coil; value: the amplifier input it is stuck at (V) for `duration`
+EV_ADC_GLITCH = 10        # channel: ADC channel; value: code offset, for `duration` s (at least one sample)
 
 EVENT_KINDS = {
     "payload_step": (EV_PAYLOAD, None),
     "sensor_offset": (EV_SENSOR_OFFSET, 5),
     "resistance_drift": (EV_RESISTANCE_DRIFT, 5),
     "card_hang": (EV_CARD_HANG, None),
+    "sensor_stuck": (EV_SENSOR_STUCK, 5),
+    "sensor_dropout": (EV_SENSOR_DROPOUT, 5),
+    "noise_burst": (EV_NOISE_BURST, 5),
+    "coil_open": (EV_COIL_OPEN, 5),
+    "amp_saturation": (EV_AMP_SATURATION, 5),
+    "adc_glitch": (EV_ADC_GLITCH, 10),
 }
 
 
@@ -25,9 +42,10 @@ def event_table(events):
     rows = []
     for ev in events:
         code, _ = EVENT_KINDS[ev["kind"]]
-        rows.append((float(ev["t"]), float(code), float(ev.get("channel", 0)), float(ev["value"])))
+        rows.append((float(ev["t"]), float(code), float(ev.get("channel", 0)), float(ev["value"]),
+                     float(ev.get("duration", 0.0))))
     rows.sort(key=lambda r: r[0])
-    table = np.zeros((max(len(rows), 1), 4))
+    table = np.zeros((max(len(rows), 1), 5))
     if rows:
         table[:] = rows
     else:
@@ -41,6 +59,7 @@ def apply_due_events(events, cursor, p, t):
     while cursor[0] < events.shape[0] and events[cursor[0], 0] <= t:
         row = events[cursor[0]]
         kind, ch, value = int(row[1]), int(row[2]), row[3]
+        end = row[0] + row[4] if row[4] > 0.0 else np.inf
         if kind == EV_PAYLOAD:
             p[P_MASS] = p[P_CARRIER_MASS] + value
         elif kind == EV_SENSOR_OFFSET:
@@ -50,4 +69,17 @@ def apply_due_events(events, cursor, p, t):
             p[P_RDRIFT_T0 + ch] = row[0]
         elif kind == EV_CARD_HANG:
             p[P_CARD_HANG] = value
+        elif kind == EV_SENSOR_STUCK or kind == EV_SENSOR_DROPOUT or kind == EV_NOISE_BURST:
+            p[P_SENSOR_FAULT + ch] = kind - EV_SENSOR_STUCK + 1
+            p[P_SENSOR_FVAL + ch] = value
+            p[P_SENSOR_FEND + ch] = end
+        elif kind == EV_COIL_OPEN:
+            p[P_COIL_OPEN_END + ch] = end
+        elif kind == EV_AMP_SATURATION:
+            p[P_AMP_LIMIT + ch] = value
+            p[P_AMP_LIMIT_END + ch] = end
+        elif kind == EV_ADC_GLITCH:
+            p[P_ADC_GLITCH] = ch
+            p[P_ADC_GLITCH + 1] = value
+            p[P_ADC_GLITCH + 2] = row[0] + row[4] if row[4] > 0.0 else -1.0   # -1: one sample
         cursor[0] += 1

@@ -12,13 +12,14 @@ A stage is the tuple of arrays made by ``sim_plant.build.build_stage``:
 The stage integrates with a fixed step; ``advance`` takes it to any later time,
 so a caller can drive it in lockstep or by the wall clock alike.
 """
+import numpy as np
 from numba import njit
 
 from sim_plant.integrator import rk4_step
 from sim_plant.layout import (
     CUR, N_COIL, N_SENSOR, SENS, VEL,
-    P_CURMON_GAIN, P_CURMON_NOISE, P_SENSOR_GAIN, P_SENSOR_GAP0, P_SENSOR_NOISE,
-    P_SENSOR_OFFSET, P_SENSOR_RANGE,
+    P_COIL_OPEN_END, P_CURMON_GAIN, P_CURMON_NOISE, P_SENSOR_FAULT, P_SENSOR_FEND, P_SENSOR_FVAL, P_SENSOR_GAIN,
+    P_SENSOR_GAP0, P_SENSOR_HELD, P_SENSOR_NOISE, P_SENSOR_OFFSET, P_SENSOR_RANGE,
 )
 from sim_plant.rng import gaussian
 from sim_plant.scenario import apply_due_events
@@ -39,24 +40,38 @@ def advance(x, p, clock, events, cursor, work, q, amp_in, t_target):
         t = n * h
         apply_due_events(events, cursor, p, t)
         rk4_step(x, p, t, h, amp_in, work, q)
+        for ch in range(N_COIL):                   # an open coil carries no current
+            if t < p[P_COIL_OPEN_END + ch]:
+                x[CUR + ch] = 0.0
         n += 1.0
     clock[2] = n
     clock[0] = n * h
 
 
 @njit(cache=True, nogil=True)
-def read_sensors(x, p, rng, volts):
-    """Sensor output voltages: five gap sensors (paper 001 §3: 0-2 mm -> 0-2 V,
-    saturating outside the range, with noise and calibration offset), then one
-    current monitor per coil."""
+def read_sensors(x, p, rng, t, volts):
+    """Sensor output voltages at time t: five gap sensors (paper 001 §3: 0-2 mm
+    -> 0-2 V, saturating outside the range, with noise, calibration offset and any
+    injected fault), then one current monitor per coil."""
     gain, gap0, span, noise = p[P_SENSOR_GAIN], p[P_SENSOR_GAP0], p[P_SENSOR_RANGE], p[P_SENSOR_NOISE]
     for j in range(N_SENSOR):
-        gap = gap0 + x[SENS + j] + p[P_SENSOR_OFFSET + j] + noise * gaussian(rng)
+        fault = int(p[P_SENSOR_FAULT + j]) if t < p[P_SENSOR_FEND + j] else 0
+        extra = p[P_SENSOR_FVAL + j] if fault == 3 else 0.0
+        gap = gap0 + x[SENS + j] + p[P_SENSOR_OFFSET + j] + noise * gaussian(rng) + extra * gaussian(rng)
         if gap < 0.0:
             gap = 0.0
         elif gap > span:
             gap = span
-        volts[j] = gain * gap
+        v = gain * gap
+        if fault == 1:                             # stuck: holds what it read when the fault began
+            if p[P_SENSOR_HELD + j] != p[P_SENSOR_HELD + j]:
+                p[P_SENSOR_HELD + j] = v
+            v = p[P_SENSOR_HELD + j]
+        else:
+            p[P_SENSOR_HELD + j] = np.nan
+        if fault == 2:                             # dropout: the signal is gone
+            v = 0.0
+        volts[j] = v
     for ch in range(N_COIL):
         volts[N_SENSOR + ch] = p[P_CURMON_GAIN] * (x[CUR + ch] + p[P_CURMON_NOISE] * gaussian(rng))
 

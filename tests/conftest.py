@@ -20,7 +20,7 @@ def run_rows(config, n_samples, first_seq=0, loop=None):
         loop = make_loop(config, card)
     rows = np.zeros((n_samples, loop.layout.width))
     read_adc, write_dac, control = loop.kernels
-    run_lockstep(read_adc, write_dac, control, loop.card.device, loop.io, loop.ctrl, loop.buf, loop.rate_hz,
+    run_lockstep(read_adc, write_dac, control, loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, loop.rate_hz,
                  first_seq, rows)
     return rows, loop
 

@@ -23,8 +23,10 @@ TABLE2 = os.path.join(REPO, "configs", "table2.yaml")
 @pytest.mark.parametrize("payload", [0.0, 0.25])
 @pytest.mark.parametrize("kind,partition", [("adaptive", "kinematic"), ("pid", "kinematic"), ("pid", "naive")])
 def test_every_controller_settles_from_the_table2_offsets(kind, partition, payload):
+    # the controller alone: with the safety monitor on, the naive partition with the
+    # payload rightly trips sensor_range in its transient (tests/test_faults.py)
     config = load(TABLE2, [f"controller.type={kind}", f"controller.partition={partition}",
-                           f"plant.payload_mass={payload}"])
+                           f"plant.payload_mass={payload}", "safety.enabled=false"])
     rows, loop = run_rows(config, 16000)            # 0.8 s
     assert np.all(np.isfinite(rows))
     truth = rows[:, loop.layout.aux][:, :5]
@@ -128,6 +130,7 @@ def test_estimates_drift_under_noise_unless_sigma_modification_bounds_them(sigma
     config = defaults()
     config["controller"]["type"] = "adaptive"
     config["plant"]["sensor_noise"] = 5e-6                  # ten times the nominal noise
+    config["safety"]["enabled"] = False                     # the estimator alone
     ad = config["controller"]["adaptive"]
     ad["projection"], ad["sigma"] = 0.0, sigma
     for name in ("b11", "b22", "DB_Z", "DB_phi", "DB_psi"):

@@ -35,6 +35,9 @@ def daemon_env(tmp_path):
         "loop": {"rate_hz": RATE},
         "controller": {"type": "pid"},
         "daemon": {"overrun_policy": "catch_up", "fault_after_overruns": 10_000_000},
+        # a shared VM can stall any thread for ~10 ms; these tests are about the daemon's
+        # interfaces, so a lost carrier must not stop them (tests/test_faults.py covers faults)
+        "safety": {"enabled": False},
         "telemetry": {"endpoint": f"tcp://127.0.0.1:{port}"},
     }
     path = tmp_path / "daemon.yaml"

@@ -27,7 +27,9 @@ def test_sim_logs_every_sample_with_consecutive_seq(tmp_path):
     np.testing.assert_allclose(t, seq / 10000.0)
     assert all(len(s.adc) == 10 and len(s.dac) == 5 and len(s.i) == 5 for s in samples[:10])
     events = read_log(out, "/maglev/event")
-    assert [e["kind"] for e in events] == ["start", "stop"]
+    # open loop, X runs to its stop: the safety monitor says so, once
+    assert [e["kind"] for e in events] == ["start", "fault", "stop"]
+    assert any(cause in events[1]["detail"] for cause in ("sensor_range", "travel"))
     s = summary(out)
     assert {c.topic for c in s.channels.values()} == {"/maglev/sample", "/sim/truth", "/maglev/event"}
     assert all(c.schema_id != 0 for c in s.channels.values())

@@ -1,0 +1,89 @@
+"""One check per function: a debounced condition over the readings of this
+sample.  Each takes its counters in `state` at `off` and returns the channel
+that tripped, or -1.  Thresholds come from `limits` (maglevd.safety.monitor)."""
+import math
+
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def debounce(state, idx, condition, samples):
+    """Count consecutive samples with condition; True once `samples` are reached."""
+    if condition:
+        state[idx] += 1.0
+    else:
+        state[idx] = 0.0
+    return state[idx] >= samples
+
+
+@njit(cache=True, nogil=True)
+def sensor_range(codes, lsb, v_min, v_max, samples, state, off):
+    """A gap sensor (ADC channels 0..4) outside [v_min, v_max] V: out of range, or
+    no signal (0 V)."""
+    tripped = -1
+    for j in range(5):
+        v = codes[j] * lsb
+        if debounce(state, off + j, v < v_min or v > v_max, samples) and tripped < 0:
+            tripped = j
+    return tripped
+
+
+@njit(cache=True, nogil=True)
+def sensor_stuck(codes, samples, state, off, last):
+    """A gap sensor whose ADC code has not changed for `samples` samples."""
+    tripped = -1
+    for j in range(5):
+        same = codes[j] == state[last + j]
+        state[last + j] = codes[j]
+        if debounce(state, off + j, same, samples) and tripped < 0:
+            tripped = j
+    return tripped
+
+
+@njit(cache=True, nogil=True)
+def sensor_jump(gaps, max_step, samples, state, off, last):
+    """A gap sensor that moves more than max_step (m) per sample, `samples` times running."""
+    tripped = -1
+    for j in range(5):
+        step = abs(gaps[j] - state[last + j])
+        state[last + j] = gaps[j]
+        if debounce(state, off + j, step > max_step, samples) and tripped < 0:
+            tripped = j
+    return tripped
+
+
+@njit(cache=True, nogil=True)
+def non_finite(values):
+    for j in range(values.shape[0]):
+        if not math.isfinite(values[j]):
+            return j
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def travel(pose, limits, samples, state, off):
+    """The pose beyond +-limits on any DOF."""
+    tripped = -1
+    for d in range(5):
+        if debounce(state, off + d, abs(pose[d]) > limits[d], samples) and tripped < 0:
+            tripped = d
+    return tripped
+
+
+@njit(cache=True, nogil=True)
+def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, samples, state, off, model):
+    """Each coil's measured current against an RL model (paper 001 eq. 8-9) driven
+    by the commanded amplifier input: an open coil or a stuck amplifier shows as
+    a residual beyond threshold + fraction * |model| for `samples` samples.
+    dt is the real time since the previous sample (a late cycle held the output
+    longer, and the model must see that too)."""
+    tripped = -1
+    for k in range(5):
+        u = min(max(volts[k], -clamp), clamp)
+        a = math.exp(-r[k] / ind[k] * dt)                 # exact for a held input
+        state[model + k] = a * state[model + k] + (1.0 - a) * k_a * u / r[k]
+        residual = abs(i_meas[k] - state[model + k])
+        bad = residual > threshold + fraction * abs(state[model + k])
+        if debounce(state, off + k, bad, samples) and tripped < 0:
+            tripped = k
+    return tripped
