@@ -205,7 +205,7 @@ SCHEMA = {
         "range_samples": Param(5, "int", "", "consecutive samples out of range that make a fault", min=1),
         "stuck_ms": _pos(10.0, "ms", "a gap sensor code unchanged this long is stuck (noise moves it ~every sample)"),
         "jump_m": _pos(50e-6, "m", "a gap reading moving more than this per sample (the carrier cannot)"),
-        "jump_samples": Param(3, "int", "", "consecutive jumps that make a fault", min=1),
+        "jump_samples": Param(1, "int", "", "consecutive jumps that make a fault (one impossible jump is enough)", min=1),
         "travel": {name: _pos(value, "rad" if name in ("theta", "phi", "psi") else "m", "pose limit")
                    for name, value in (("X", 0.95e-3), ("theta", 15e-3), ("Z", 0.95e-3), ("phi", 12e-3),
                                        ("psi", 14e-3))},

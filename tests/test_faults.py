@@ -1,0 +1,75 @@
+"""Fault scenarios (configs/faults/*.yaml, one test each), the card watchdog, and
+the safe state they lead to."""
+import glob
+import json
+import os
+
+import numpy as np
+import pytest
+
+from maglevd.config import defaults, load
+from maglevd.offline_sim import run_sim
+from hal.channels import ChannelMap
+from hal.sim_card import SimCard, WATCHDOG, WD_TRIPS
+from tests.conftest import REPO
+from tests.mcap_read import read_log
+
+SCENARIOS = sorted(glob.glob(os.path.join(REPO, "configs", "faults", "*.yaml")))
+
+
+def test_there_are_fault_scenarios():
+    assert len(SCENARIOS) >= 7
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[os.path.basename(p)[:-5] for p in SCENARIOS])
+def test_fault_scenario(path, tmp_path):
+    config = load(path)
+    expect = config["scenario"]["expect_fault"]
+    rate = config["loop"]["rate_hz"]
+    injected_at = int(round(min(e["t"] for e in config["sim"]["events"]) * rate))
+    out = tmp_path / "run.mcap"
+    run_sim(config, 0.5, str(out), progress=False)
+    events = read_log(out, "/maglev/event")
+    fault_events = [e for e in events if e["kind"] == "fault"]
+    samples = read_log(out, "/maglev/sample")
+    dac = np.array([list(s.dac) for s in samples])
+    if expect is None:               # a disturbance the controller must ride out
+        assert fault_events == []
+        truth = read_log(out, "/sim/truth")
+        assert max(abs(m.Z) for m in truth) < 0.5e-3 and max(abs(m.X) for m in truth) < 0.5e-3
+        return
+    assert len(fault_events) == 1
+    detail = json.loads(fault_events[0]["detail"])
+    assert detail["cause"] == expect
+    delay = detail["sample"] - injected_at
+    assert 0 <= delay <= config["scenario"]["within_samples"], delay
+    # the safe state: every amplifier input at 0 V from the sample that tripped on
+    assert np.all(dac[detail["sample"]:] == 0)
+    assert np.any(dac[:injected_at] != 0)          # it was controlling before
+    assert fault_events[0]["t"] == pytest.approx(detail["sample"] / rate)
+
+
+def test_card_watchdog_zeroes_the_outputs_when_the_loop_stops_writing():
+    config = defaults()
+    card = SimCard(ChannelMap.from_config(config["hal"]), config["plant"], 20000.0, 2, 0, [], watchdog_s=0.005)
+    card.open()
+    adc, aux = np.zeros(10, np.int32), np.zeros(card.n_aux)
+    codes = np.array([0, 0, 1024, 0, 0], np.int32)             # 5 V on IA
+    card.write_dac(card.device, 0.0, codes)
+    card.read_adc(card.device, 0.004, adc, aux)                # within the timeout: still driven
+    held = card.device[8]
+    assert held[2] == pytest.approx(5.0) and aux[-1] == 0
+    i_driven = card.stage[0][10 + 2]
+    card.read_adc(card.device, 0.030, adc, aux)                # 30 ms without a write
+    assert np.all(held == 0.0) and aux[-1] == 1 and card.device[WATCHDOG][WD_TRIPS] == 1
+    assert abs(card.stage[0][10 + 2]) < 0.1 * abs(i_driven)    # the coil current decayed (L/R = 0.47 ms)
+    card.write_dac(card.device, 0.031, codes)                  # the loop is back: outputs follow again
+    card.read_adc(card.device, 0.032, adc, aux)
+    assert held[2] == pytest.approx(5.0) and aux[-1] == 1
+
+
+def test_safety_can_be_switched_off_for_controller_studies(tmp_path):
+    config = load(SCENARIOS[0], ["safety.enabled=false"])
+    out = tmp_path / "off.mcap"
+    run_sim(config, 0.3, str(out), progress=False)
+    assert not [e for e in read_log(out, "/maglev/event") if e["kind"] == "fault"]
