@@ -245,6 +245,7 @@ class Daemon:
             "lateness_us": {"p50": lat[0], "p99": lat[1], "p999": lat[2], "max": st[sh.LATE_MAX] / 1e3},
             "exec_us": {"p50": exe[0], "p99": exe[1], "p999": exe[2], "max": st[sh.EXEC_MAX] / 1e3},
             "samples_logged": self.drain.samples_logged, "dropped_log": self.drain.dropped,
+            "log_error": str(self.drain.error) if self.drain.error else None,
             "dropped_telemetry": self.telemetry.dropped if self.telemetry else 0,
             "controller": self.active_controller(), "gains": self.config["controller"],
             "log_files": self.drain.files, "control_endpoint": self.control_endpoint,

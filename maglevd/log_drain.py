@@ -40,6 +40,8 @@ class LogDrain(threading.Thread):
 
     # -- events from any thread --------------------------------------------------
     def event(self, kind, detail, t=None):
+        if self.error is not None:
+            return
         with self._lock:
             self.log.event(self.last_t if t is None else t, kind, detail if isinstance(detail, str)
                            else json.dumps(detail))
@@ -68,10 +70,23 @@ class LogDrain(threading.Thread):
             self.read += k
         if len(rows):
             self.last_t = float(rows[-1, 0])
-            with self._lock:
-                self.log.submit(rows)
-            self.samples_logged += len(rows)
+            if self.error is not None:              # logging has failed: count, do not write
+                self.dropped += len(rows)
+                return k
+            try:
+                with self._lock:
+                    self.log.submit(rows)
+                self.samples_logged += len(rows)
+            except Exception as e:                  # a full disk, a write error: logging stops, control does not
+                self._log_failed(e, len(rows))
         return k
+
+    def _log_failed(self, error, rows_lost):
+        self.error = error
+        self.dropped += rows_lost
+        import sys
+        print(f"maglevd: logging stopped: {error}; the loop keeps controlling, samples are counted as dropped",
+              file=sys.stderr, flush=True)
 
     def _watch_state(self):
         state = int(self.status[STATE])
@@ -103,23 +118,34 @@ class LogDrain(threading.Thread):
         old.close()
 
     def run(self):
-        try:
-            while True:
-                self._watch_state()
+        while True:
+            try:
+                if self.error is None:
+                    self._watch_state()
                 n = self._drain_once()
-                self._maybe_rotate()
-                if self._halt.is_set() and int(self.status[CYCLES]) <= self.read:
-                    break
-                if n < self.block_rows:
-                    time.sleep(0.01)
-        except Exception as e:         # reported by the daemon; the loop keeps controlling
-            self.error = e
+                if self.error is None:
+                    self._maybe_rotate()
+            except Exception as e:       # reported by the daemon; the loop keeps controlling
+                if self.error is None:
+                    self._log_failed(e, 0)
+                n = 0
+            if self._halt.is_set() and int(self.status[CYCLES]) <= self.read:
+                break
+            if n < self.block_rows:
+                time.sleep(0.01)
 
     def stop(self):
         """Drain what is left, then return (call join())."""
         self._halt.set()
 
     def close(self):
-        self._watch_state()
-        with self._lock:
-            self.log.close()
+        """Finish the file; after a write error, keep what is on disk (its complete
+        chunks stay readable, `maglevd recover` rebuilds them)."""
+        try:
+            if self.error is None:
+                self._watch_state()
+            with self._lock:
+                self.log.close()
+        except Exception as e:
+            if self.error is None:
+                self._log_failed(e, 0)

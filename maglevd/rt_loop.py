@@ -16,7 +16,7 @@ from numba import njit
 from maglevd.cycle import control_cycle
 from maglevd.controllers.bank import ACTIVE, G_BOUNDS, PENDING
 from maglevd.safety import faults
-from maglevd.safety.monitor import latch, try_reset
+from maglevd.safety.monitor import L_REARM, latch, try_reset
 from hal.rt_clock import monotonic_ns, sleep_until_ns
 from maglevd.rt_shared import (
     APPLIED, APPLIED_SAMPLE, ARMED, CMD_GAINS, CMD_RESET, CMD_SWITCH, CONSECUTIVE, RESET_REFUSED, CYCLES, EXEC_MAX, FAULT, FAULT_CODE,
@@ -27,11 +27,11 @@ from maglevd.rt_shared import (
 
 
 @njit(nogil=True)
-def _apply_mailbox(mailbox, gains, state, sstate, status, seq):
+def _apply_mailbox(mailbox, gains, state, safety, status, seq):
     kind = int(mailbox[MB_KIND])
     index = int(mailbox[MB_INDEX])
     if kind == CMD_RESET:                       # payload: a fresh controller state
-        if try_reset(sstate):
+        if try_reset(safety[1], safety[0][L_REARM]):
             for j in range(int(mailbox[MB_LEN])):
                 state[j] = mailbox[MB_DATA + j]
             status[FAULT_CODE] = 0
@@ -94,7 +94,7 @@ def run_realtime(read_adc, write_dac, safe_output, control, dev, io, ctrl, safet
         late = wake - deadline
         status[LAST_WAKE_NS] = wake
         if int(mailbox[MB_SEQ]) != status[APPLIED]:
-            _apply_mailbox(mailbox, gains, cstate, sstate, status, seq)
+            _apply_mailbox(mailbox, gains, cstate, safety, status, seq)
         row = ring[seq % cap]
         t_last = (wake - t0) * 1e-9
         fault = control_cycle(read_adc, write_dac, control, dev, io, ctrl, safety, buf, t_last, seq, row)

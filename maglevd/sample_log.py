@@ -124,6 +124,6 @@ class SampleLog:
         if self._thread.is_alive():
             self._queue.put(None)
             self._thread.join()
+        self._raise_if_failed()
         with self._lock:
             self.writer.close()
-        self._raise_if_failed()

@@ -213,6 +213,8 @@ SCHEMA = {
         "coil_threshold_a": _pos(0.05, "A", "current monitor vs RL model residual that counts"),
         "coil_fraction": Param(0.2, "float", "", "plus this fraction of the modelled current", min=0.0),
         "coil_ms": _pos(2.0, "ms", "how long the residual must persist"),
+        "rearm_s": Param(0.5, "float", "s", "after a reset, range and travel are not checked this long (the "
+                         "carrier lifts off its stops)", min=0.0),
     },
     "scenario": {
         "description": Param("", "str", "", "what this config demonstrates (configs/faults/*.yaml)"),

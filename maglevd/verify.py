@@ -23,7 +23,7 @@ from maglevd.cycle import recompute_dac
 from maglevd.kinematics import geometry
 from maglevd.log_reader import Log, LogError
 from maglevd.safety import faults
-from maglevd.safety.monitor import build_limits, latch, new_state, try_reset
+from maglevd.safety.monitor import L_REARM, build_limits, latch, new_state, try_reset
 
 
 @dataclass
@@ -110,7 +110,7 @@ def verify_log(path):
             if kind == "overruns":
                 latch(safety[1], faults.OVERRUNS, -1, s1 - 1)
             elif kind == "reset":
-                if not try_reset(safety[1]):
+                if not try_reset(safety[1], safety[0][L_REARM]):
                     return VerifyResult(False, s1, n, f"the log resets a fault at sample {s1} that the "
                                                       "re-run still sees: the log and the controller disagree")
                 _, fresh = bank.make_bank_arrays(live_config, active=int(gains[bank.ACTIVE]))

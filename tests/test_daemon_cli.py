@@ -218,3 +218,82 @@ def test_watchdog_is_withheld_while_the_loop_stalls(daemon_env, tmp_path):
     assert np.sum(gaps > 1.0) == 1              # once, and pinging again afterwards
     after = [t for t in pings if t > pings[int(np.argmax(gaps))]]
     assert len(after) >= 3
+
+
+def _wait_running(env, timeout=120):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            st = _status(env)
+            if st["state"] in ("running", "fault"):
+                return st
+        except Exception:
+            pass
+        time.sleep(0.2)
+    raise AssertionError("the daemon did not start")
+
+
+def test_a_full_disk_stops_logging_not_control(daemon_env):
+    """The log file may grow to 3 MB (RLIMIT_FSIZE, as a full filesystem would stop it)."""
+    import resource
+    env = daemon_env
+
+    def limit_file_size():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)          # EFBIG instead of a kill
+        resource.setrlimit(resource.RLIMIT_FSIZE, (3_000_000, 3_000_000))
+    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", env["config"], "--log",
+                             env["log"]], env=env["env"], cwd=REPO, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=limit_file_size)
+    try:
+        _wait_running(env)
+        deadline = time.monotonic() + 60
+        st = _status(env)
+        while st["log_error"] is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+            st = _status(env)
+        assert st["log_error"] and "File too large" in st["log_error"]
+        cycles = st["cycles"]
+        time.sleep(1.0)
+        st = _status(env)
+        assert st["state"] == "running" and st["cycles"] > cycles + 5000     # still controlling at 10 kHz
+        assert st["dropped_log"] > 0
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert "logging stopped" in err
+    from maglevd.recover import recover_log
+    r = recover_log(env["log"], str(env["tmp"] / "recovered.mcap"))           # what reached the disk
+    assert r["samples"] > 0 and r["seq_gaps"] == 0
+
+
+def test_reset_rearms_only_once_the_cause_is_gone(daemon_env, tmp_path):
+    env = daemon_env
+    cfg = yaml.safe_load(open(env["config"]))
+    cfg["safety"] = {"enabled": True}
+    cfg["sim"] = {"events": [{"t": 1.0, "kind": "sensor_dropout", "channel": 0, "value": 0.0, "duration": 4.0}]}
+    path = tmp_path / "dropout.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    r = cli(env, "start", "--config", str(path), "--log", env["log"])
+    assert r.returncode == 0, r.stderr
+    try:
+        deadline = time.monotonic() + 30
+        while _status(env)["state"] != "fault" and time.monotonic() < deadline:
+            time.sleep(0.1)
+        st = _status(env)
+        assert st["state"] == "fault" and st["fault"]["cause"] in ("sensor_jump", "sensor_range")
+        refused = cli(env, "reset")                     # the sensor still reads 0 V
+        assert refused.returncode == 1 and "still present" in refused.stderr
+        assert _status(env)["state"] == "fault"
+        deadline = time.monotonic() + 30                # the dropout ends 4 s after it began
+        while time.monotonic() < deadline:
+            ok = cli(env, "reset")
+            if ok.returncode == 0:
+                break
+            time.sleep(0.5)
+        assert ok.returncode == 0, ok.stderr
+        assert _status(env)["state"] == "running"
+    finally:
+        cli(env, "stop")
+    kinds = [e["kind"] for e in read_log(env["log"], "/maglev/event")]
+    assert "fault" in kinds and "reset" in kinds

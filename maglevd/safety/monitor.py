@@ -16,8 +16,8 @@ L_ENABLED, L_V_MIN, L_V_MAX, L_RANGE_N, L_STUCK_N, L_JUMP, L_JUMP_N, L_TRAVEL_N 
 L_TRAVEL = 8            # 5
 L_COIL_R = 13           # 5
 L_COIL_L = 18           # 5
-L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N = range(23, 29)
-N_LIMITS = 29
+L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N, L_REARM = range(23, 30)
+N_LIMITS = 30
 # state
 S_LATCH, S_CHANNEL, S_SAMPLE, S_STARTED = range(4)
 S_RANGE = 4             # 5 counters
@@ -30,7 +30,8 @@ S_COIL = 34             # 5 counters
 S_MODEL = 39            # 5 model currents
 S_T_PREV = 44           # time of the previous sample (s)
 S_VOLTS_PREV = 45       # 5 amplifier inputs written at the previous sample (V)
-N_STATE = 50
+S_HOLDOFF = 50          # samples left in which range and travel are not checked (lift-off after a reset)
+N_STATE = 51
 
 
 def build_limits(config):
@@ -50,6 +51,7 @@ def build_limits(config):
     lim[L_K_A], lim[L_CLAMP], lim[L_DT] = cl["amplifier_gain"], cl["clamp_v"], 1.0 / rate
     lim[L_COIL_A], lim[L_COIL_FRAC] = sf["coil_threshold_a"], sf["coil_fraction"]
     lim[L_COIL_N] = max(1, round(sf["coil_ms"] * 1e-3 * rate))
+    lim[L_REARM] = round(sf["rearm_s"] * rate)
     return lim
 
 
@@ -87,8 +89,11 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
         ch = checks.non_finite(pose)
     if ch >= 0:
         latch(state, faults.NON_FINITE, ch, seq)
+    holdoff = state[S_HOLDOFF] > 0.0
+    if holdoff:                                 # lifting off the stops after a reset
+        state[S_HOLDOFF] -= 1.0
     ch = checks.sensor_range(adc, adc_lsb, lim[L_V_MIN], lim[L_V_MAX], lim[L_RANGE_N], state, S_RANGE)
-    if ch >= 0:
+    if ch >= 0 and not holdoff:
         latch(state, faults.SENSOR_RANGE, ch, seq)
     ch = checks.sensor_stuck(adc, lim[L_STUCK_N], state, S_STUCK, S_LAST_CODE)
     if ch >= 0:
@@ -104,31 +109,49 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
     if ch >= 0:
         latch(state, faults.COIL_MISMATCH, ch, seq)
     ch = checks.travel(pose, lim[L_TRAVEL:L_TRAVEL + 5], lim[L_TRAVEL_N], state, S_TRAVEL)
-    if ch >= 0:
+    if ch >= 0 and not holdoff:
         latch(state, faults.TRAVEL, ch, seq)
     return int(state[S_LATCH])
 
 
 @njit(cache=True, nogil=True)
-def cause_present(state):
-    """True while any check's condition still holds (a reset must wait)."""
-    for i in range(S_RANGE, S_LAST_CODE):
-        if state[i] > 0.0:
-            return True
-    for i in range(S_JUMP, S_LAST_GAP):
-        if state[i] > 0.0:
-            return True
-    for i in range(S_TRAVEL, S_MODEL):
-        if state[i] > 0.0:
+def _active(state, start, channel):
+    if channel >= 0:
+        return state[start + channel] > 0.0
+    for k in range(5):
+        if state[start + k] > 0.0:
             return True
     return False
 
 
 @njit(cache=True, nogil=True)
-def try_reset(state):
-    """Clear the latch if the cause is gone; returns True when cleared."""
+def cause_present(state):
+    """True while the condition that latched the fault still holds (a reset must
+    wait).  A carrier resting on its stops after the safe state is not a cause:
+    range and travel are held off while it lifts off (safety.rearm_s)."""
+    code, ch = int(state[S_LATCH]), int(state[S_CHANNEL])
+    if code == faults.SENSOR_RANGE:
+        return _active(state, S_RANGE, ch)
+    if code == faults.SENSOR_STUCK:
+        return _active(state, S_STUCK, ch)
+    if code == faults.SENSOR_JUMP:
+        return _active(state, S_JUMP, ch) or _active(state, S_STUCK, ch) or \
+            state[S_LAST_GAP + max(ch, 0)] <= -0.99e-3          # a dead sensor reads 0 V = -1 mm
+    if code == faults.COIL_MISMATCH:
+        return _active(state, S_COIL, ch)
+    return False              # overruns, travel, non-finite: cleared by the operator
+
+
+@njit(cache=True, nogil=True)
+def try_reset(state, holdoff_samples):
+    """Clear the latch if its cause is gone; returns True when cleared."""
     if cause_present(state):
         return False
     state[S_LATCH] = 0.0
     state[S_CHANNEL] = -1.0
+    state[S_HOLDOFF] = holdoff_samples
+    for i in range(S_RANGE, S_LAST_CODE):
+        state[i] = 0.0
+    for i in range(S_TRAVEL, S_MODEL):
+        state[i] = 0.0
     return True
