@@ -143,7 +143,8 @@ class Daemon:
             deadline = time.monotonic() + 2.0
             while int(self.status[sh.APPLIED]) != seq:
                 state = int(self.status[sh.STATE])
-                stopped = state in (sh.STOPPING, sh.STOPPED) or (require_running and state != sh.RUNNING)
+                cycling = state in (sh.RUNNING, sh.FAULT)          # a faulted loop still cycles
+                stopped = not cycling or (require_running and state != sh.RUNNING)
                 if stopped or time.monotonic() > deadline:
                     return None
                 time.sleep(0.0005)
@@ -161,7 +162,7 @@ class Daemon:
             except ConfigError as e:
                 return {"ok": False, "error": str(e)}
         gains, _ = bank.make_bank_arrays(new, active=int(self.ctrl[0][bank.ACTIVE]))
-        sample = self._post(sh.CMD_GAINS, 0, gains[2:])
+        sample = self._post(sh.CMD_GAINS, 0, gains[2:], require_running=False)
         if sample is None:
             return {"ok": False, "error": "the loop is not running; gains unchanged"}
         # CMD_GAINS writes from gains[0]: the active and pending slots stay the loop's own

@@ -6,7 +6,10 @@ schema name of each channel is checked against them, so a foreign or
 mismatched file is refused with a clear LogError rather than misread.
 """
 import json
+import struct
+import zlib
 
+import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
@@ -75,11 +78,59 @@ class Log:
         if message is None or schema is None or schema.name != message.full_name:
             raise LogError(f"{self.path}: {topic} is not a {message.full_name if message else 'known'} "
                            "channel of this maglevd version")
-        payloads = [m.data for _, _, m in self._reader.iter_messages(topics=[topic], log_time_order=True)]
         try:
-            return message.decode_payloads(b"".join(payloads), len(payloads))
+            buf, n = self._payloads_fast(channel.id, message.payload_size)
+        except (ValueError, KeyError, struct.error, zlib.error):
+            payloads = [m.data for _, _, m in self._reader.iter_messages(topics=[topic], log_time_order=True)]
+            buf, n = b"".join(payloads), len(payloads)
+        try:
+            return message.decode_payloads(buf, n)
         except ValueError as e:
             raise LogError(f"{self.path}: {topic}: {e}") from None
+
+    def _payloads_fast(self, channel_id, payload_size):
+        """All payloads of a fixed-size channel, gathered chunk by chunk with numpy
+        through the MessageIndex records (CRCs checked), in log-time order."""
+        import zstandard
+        parts, times = [], []
+        f = self._f
+        for ci in self.summary.chunk_indexes:
+            off = ci.message_index_offsets.get(channel_id)
+            if off is None:
+                continue
+            f.seek(off)
+            head = f.read(15)
+            if head[0] != 0x07 or struct.unpack_from("<H", head, 9)[0] != channel_id:
+                raise ValueError("not a message index")
+            n_bytes = struct.unpack_from("<I", head, 11)[0]
+            entries = np.frombuffer(f.read(n_bytes), dtype="<u8").reshape(-1, 2)
+            f.seek(ci.chunk_start_offset)
+            raw = f.read(ci.chunk_length)
+            _, _, size, crc = struct.unpack_from("<QQQI", raw, 9)
+            clen = struct.unpack_from("<I", raw, 37)[0]
+            compression = raw[41:41 + clen].decode()
+            rlen = struct.unpack_from("<Q", raw, 41 + clen)[0]
+            records = raw[49 + clen:49 + clen + rlen]
+            if compression == "zstd":
+                data = zstandard.ZstdDecompressor().decompress(records, max_output_size=size)
+            elif compression == "lz4":
+                import lz4.frame
+                data = lz4.frame.decompress(records)
+            elif compression == "":
+                data = records
+            else:
+                raise ValueError(compression)
+            if crc and zlib.crc32(data) != crc:
+                raise LogError(f"{self.path}: a chunk fails its CRC check: the file is damaged")
+            chunk = np.frombuffer(data, dtype=np.uint8)
+            starts = entries[:, 1].astype(np.int64) + 31         # Message record header, then the payload
+            parts.append(chunk[starts[:, None] + np.arange(payload_size)])
+            times.append(entries[:, 0])
+        if not parts:
+            return b"", 0
+        rows = np.concatenate(parts)
+        order = np.argsort(np.concatenate(times), kind="stable")
+        return rows[order].tobytes(), len(order)
 
     def events(self):
         if "/maglev/event" not in self.topics:

@@ -20,10 +20,13 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def rss_kib(pid):
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
     return 0
 
 
@@ -93,7 +96,9 @@ def main():
                 pass
             el = time.monotonic() - t0
             if not memory or el - memory[-1][0] >= 60:
-                memory.append((el, rss_kib(proc.pid)))
+                rss = rss_kib(proc.pid) if proc.poll() is None else 0
+                if rss:
+                    memory.append((el, rss))
             time.sleep(1.0)
         stop.set()
         for t in subs:

@@ -42,7 +42,8 @@ def sensor_stuck(codes, samples, state, off, last):
 
 @njit(cache=True, nogil=True)
 def sensor_jump(gaps, max_step, samples, state, off, last):
-    """A gap sensor that moves more than max_step (m) per sample, `samples` times running."""
+    """A gap sensor that moves more than max_step (m) since the previous sample,
+    `samples` times running (the caller scales max_step by the time that passed)."""
     tripped = -1
     for j in range(5):
         step = abs(gaps[j] - state[last + j])

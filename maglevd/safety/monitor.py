@@ -98,7 +98,9 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
     ch = checks.sensor_stuck(adc, lim[L_STUCK_N], state, S_STUCK, S_LAST_CODE)
     if ch >= 0:
         latch(state, faults.SENSOR_STUCK, ch, seq)
-    ch = checks.sensor_jump(si, lim[L_JUMP], lim[L_JUMP_N], state, S_JUMP, S_LAST_GAP)
+    # the carrier may move further when more time passed (a late cycle, a stall)
+    steps = dt / lim[L_DT] if dt > lim[L_DT] else 1.0
+    ch = checks.sensor_jump(si, lim[L_JUMP] * steps, lim[L_JUMP_N], state, S_JUMP, S_LAST_GAP)
     if ch >= 0:
         latch(state, faults.SENSOR_JUMP, ch, seq)
     ch = checks.coil_mismatch(si[5:10], state[S_VOLTS_PREV:S_VOLTS_PREV + 5], lim[L_COIL_R:L_COIL_R + 5],
