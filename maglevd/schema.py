@@ -63,7 +63,8 @@ SCHEMA = {
         "partition": Param("kinematic", "str", "", "pid: modal loops (kinematic) or sensor-nearest-coil loops "
                            "(naive), paper 001", choices=("kinematic", "naive")),
         "velocity_filter": {
-            "frequency_hz": _pos(1000.0, "Hz", "natural frequency of the pose-rate filter"),
+            "frequency_hz": _pos(500.0, "Hz", "natural frequency of the pose-rate filter (1 kHz passes so much "
+                                 "sensor noise that the amplifiers sit at the clamp: 3x the DAC rms)"),
             "damping": _pos(0.7, "", "damping ratio of the pose-rate filter"),
         },
         "current_loop": {

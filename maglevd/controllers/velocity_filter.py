@@ -3,9 +3,11 @@
 Why a filter and not an observer: it needs no plant model, so the adaptive
 controller's estimates never feed their own errors back through the velocity,
 and its phase lag is known in closed form: at f << f_n it is about
-2 zeta f / f_n (8 degrees at 100 Hz for the default 1 kHz, zeta 0.7).
+2 zeta f / f_n (16 degrees at 100 Hz for the default 500 Hz, zeta 0.7).
 With 0.5 um rms sensor noise at 20 kHz a raw difference would carry ~14 mm/s
-rms of noise; the filter cuts it by rolling off above f_n.
+rms of noise; the filter cuts it by rolling off above f_n.  At 1 kHz the PID's
+derivative term still drove the amplifiers into the clamp on noise alone
+(6 V rms on IA); 500 Hz divides that by about three for the same transient.
 
     p'' = w^2 (y - p) - 2 zeta w p'     (semi-implicit Euler at the loop period)
 """
