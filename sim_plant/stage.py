@@ -57,7 +57,9 @@ def read_sensors(x, p, rng, t, volts):
     for j in range(N_SENSOR):
         fault = int(p[P_SENSOR_FAULT + j]) if t < p[P_SENSOR_FEND + j] else 0
         extra = p[P_SENSOR_FVAL + j] if fault == 3 else 0.0
-        gap = gap0 + x[SENS + j] + p[P_SENSOR_OFFSET + j] + noise * gaussian(rng) + extra * gaussian(rng)
+        gap = gap0 + x[SENS + j] + p[P_SENSOR_OFFSET + j] + noise * gaussian(rng)
+        if extra > 0.0:
+            gap += extra * gaussian(rng)
         if gap < 0.0:
             gap = 0.0
         elif gap > span:
