@@ -271,7 +271,9 @@ def test_reset_rearms_only_once_the_cause_is_gone(daemon_env, tmp_path):
     env = daemon_env
     cfg = yaml.safe_load(open(env["config"]))
     cfg["safety"] = {"enabled": True}
-    cfg["sim"] = {"events": [{"t": 1.0, "kind": "sensor_dropout", "channel": 0, "value": 0.0, "duration": 4.0}]}
+    # a vertical sensor: in the safe state the carrier rests laterally on a stop, where a
+    # lateral sensor may sit at its 0 V rail, which no reset can tell from a dead one
+    cfg["sim"] = {"events": [{"t": 1.0, "kind": "sensor_dropout", "channel": 1, "value": 0.0, "duration": 4.0}]}
     path = tmp_path / "dropout.yaml"
     path.write_text(yaml.safe_dump(cfg))
     r = cli(env, "start", "--config", str(path), "--log", env["log"])
