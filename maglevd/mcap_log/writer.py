@@ -110,7 +110,10 @@ class McapLogWriter:
         self._schemas: dict[int, Schema] = {}
         self._schema_ids: dict[tuple[str, str, bytes], int] = {}
         self._chans: dict[int, _Chan] = {}
-        self._chunk_indexes: list[ChunkIndex] = []
+        # ChunkIndex records, serialised as they are made: a long log keeps ~150 bytes
+        # per chunk for its summary instead of a record object and its dict
+        self._chunk_index_bytes = bytearray()
+        self._chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._json = _JsonQueue()
@@ -278,11 +281,14 @@ class McapLogWriter:
         self._write(b"".join(parts))
         self._f.flush()
 
-        self._chunk_indexes.append(ChunkIndex(
+        rb = RecordBuilder()
+        ChunkIndex(
             message_start_time=start, message_end_time=end, chunk_start_offset=chunk_start,
             chunk_length=chunk_len, message_index_offsets=offsets,
             message_index_length=self._pos - idx_start, compression=self._compression,
-            compressed_size=len(payload), uncompressed_size=len(data)))
+            compressed_size=len(payload), uncompressed_size=len(data)).write(rb)
+        self._chunk_index_bytes += rb.end()
+        self._chunk_count += 1
         self._stats.see(start, end, n_messages)
         self.messages_written += n_messages
         self.chunks_written += 1
@@ -339,7 +345,7 @@ class McapLogWriter:
                 channel_count=len(self._chans),
                 attachment_count=len(self._attachment_indexes),
                 metadata_count=len(self._metadata_indexes),
-                chunk_count=len(self._chunk_indexes),
+                chunk_count=self._chunk_count,
                 message_start_time=self._stats.start or 0,
                 message_end_time=self._stats.end,
                 channel_message_counts={cid: c.count for cid, c in self._chans.items()},
@@ -348,7 +354,7 @@ class McapLogWriter:
                 (Opcode.SCHEMA, list(self._schemas.values())),
                 (Opcode.CHANNEL, [c.record for c in self._chans.values()]),
                 (Opcode.STATISTICS, [stats]),
-                (Opcode.CHUNK_INDEX, self._chunk_indexes),
+                (Opcode.CHUNK_INDEX, [bytes(self._chunk_index_bytes)] if self._chunk_count else []),
                 (Opcode.ATTACHMENT_INDEX, self._attachment_indexes),
                 (Opcode.METADATA_INDEX, self._metadata_indexes),
             ]
@@ -357,7 +363,10 @@ class McapLogWriter:
                     continue
                 g0 = rb.count
                 for r in records:
-                    r.write(rb)
+                    if isinstance(r, bytes):        # already serialised (chunk indexes)
+                        rb.write(r)
+                    else:
+                        r.write(rb)
                 offsets.append(SummaryOffset(opcode, summary_start + g0, rb.count - g0))
             offsets_start = summary_start + rb.count
             for o in offsets:
