@@ -16,14 +16,12 @@ def _fail(message):
     return EXIT_BAD_INPUT
 
 
-def _check_output_path(path):
-    directory = os.path.dirname(os.path.abspath(path))
-    if os.path.isdir(path):
-        raise ConfigError(f"--out {path}: is a directory")
-    if not os.path.isdir(directory):
-        raise ConfigError(f"--out {path}: directory {directory} does not exist")
-    if not os.access(directory, os.W_OK):
-        raise ConfigError(f"--out {path}: directory {directory} is not writable")
+def _check_output_path(path, option="--out"):
+    from maglevd.output_path import check_output_path
+    try:
+        check_output_path(path)
+    except ValueError as e:
+        raise ConfigError(f"{option} {e}") from None
 
 
 def _interrupt_on_sigterm():
@@ -81,6 +79,17 @@ def _ask(args, message, timeout_s=5.0):
         return None
 
 
+def _command(args, message):
+    """(reply, None) for an accepted request, or (None, exit status): 1 when no
+    daemon answers, 2 when it refused (its error printed)."""
+    reply = _ask(args, message)
+    if reply is None:
+        return None, 1
+    if not reply.get("ok"):
+        return None, _fail(reply.get("error"))
+    return reply, None
+
+
 def _default_log_path():
     import time
     return time.strftime("maglevd-%Y%m%d-%H%M%S.mcap")
@@ -90,7 +99,7 @@ def cmd_run(args):
     try:
         config = load(args.config, args.set or [])
         log = args.log or _default_log_path()
-        _check_output_path(log)
+        _check_output_path(log, "--log")
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise ConfigError(f"--duration: must be a positive number of seconds, got {args.duration}")
     except ConfigError as e:
@@ -126,7 +135,7 @@ def cmd_start(args):
         pass
     try:
         load(args.config, args.set or [])          # refuse a bad config here, not in the background
-        _check_output_path(args.log or _default_log_path())
+        _check_output_path(args.log or _default_log_path(), "--log")
     except ConfigError as e:
         return _fail(e)
     from maglevd import runtime_dir
@@ -237,21 +246,17 @@ def cmd_gains(args):
             values.pop("controller.partition", None)
     except ConfigError as e:
         return _fail(e)
-    reply = _ask(args, {"cmd": "set_gains", "values": values})
+    reply, code = _command(args, {"cmd": "set_gains", "values": values})
     if reply is None:
-        return 1
-    if not reply.get("ok"):
-        return _fail(reply.get("error"))
+        return code
     print(f"maglevd: gains applied at sample {reply['applied_at_sample']}")
     return 0
 
 
 def cmd_switch(args):
-    reply = _ask(args, {"cmd": "switch", "controller": args.name})
+    reply, code = _command(args, {"cmd": "switch", "controller": args.name})
     if reply is None:
-        return 1
-    if not reply.get("ok"):
-        return _fail(reply.get("error"))
+        return code
     print(f"maglevd: controller {reply['controller']} from sample {reply['applied_at_sample']}")
     return 0
 

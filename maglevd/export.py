@@ -23,6 +23,7 @@ import numpy as np
 
 from maglevd.log_format import TIMING_MESSAGE
 from maglevd.log_reader import Log, LogError
+from maglevd.output_path import check_output_path
 from sim_plant.layout import DOF_NAMES
 
 FORMATS = ("csv", "parquet")
@@ -40,20 +41,6 @@ def timing_columns(log):
         return None
     log.messages.setdefault(TIMING_TOPIC, TIMING_MESSAGE)
     return log.columns(TIMING_TOPIC)
-
-
-def check_output_path(out, source):
-    """ValueError unless `out` can be written (its directory exists) and is not the log itself."""
-    out = os.fspath(out)
-    directory = os.path.dirname(os.path.abspath(out))
-    if os.path.isdir(out):
-        raise ValueError(f"{out}: is a directory")
-    if not os.path.isdir(directory):
-        raise ValueError(f"{out}: directory {directory} does not exist")
-    if not os.access(directory, os.W_OK):
-        raise ValueError(f"{out}: directory {directory} is not writable")
-    if os.path.exists(out) and os.path.exists(source) and os.path.samefile(out, source):
-        raise ValueError(f"{out}: is the input log itself; choose another output path")
 
 
 def atomic_output(out):

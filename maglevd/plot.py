@@ -20,7 +20,8 @@ import os
 
 import numpy as np
 
-from maglevd.export import atomic_output, check_output_path, timing_columns
+from maglevd.export import atomic_output, timing_columns
+from maglevd.output_path import check_output_path
 from maglevd.log_reader import Log, LogError
 from maglevd.report import analyse
 from sim_plant.layout import COIL_NAMES, DOF_NAMES
