@@ -71,10 +71,10 @@ def telemetry_latency(endpoint, t0_ns_fn, stop):
 
 
 def logger_capacity(width, seconds=3.0):
-    from maglevd.sample_log import LoggedController, SampleLog
-    from maglevd.sample_row import RowLayout
+    from maglevd.log.sample_log import LoggedController, SampleLog
+    from maglevd.rt.sample_row import RowLayout
     from hal.channels import ChannelMap
-    from maglevd.config import defaults
+    from maglevd.config.loader import defaults
     from maglevd.controllers import bank
     ch = ChannelMap.from_config(defaults()["hal"])
     layout = RowLayout(10, 5, 16, bank.S_END)
@@ -102,8 +102,8 @@ def main():
     ap.add_argument("--rate", type=float, default=20000.0)
     ap.add_argument("--controller", default="pid")
     a = ap.parse_args()
-    from maglevd.control_client import request
-    from maglevd import rt_features
+    from maglevd.net.control_client import request
+    from maglevd.daemon import rt_host as rt_features
     period_us = int(round(1e6 / a.rate))
     cpu = os.cpu_count() - 1
     print(f"{a.rate:.0f} Hz ({period_us} us), {a.seconds:.0f} s each, CPU {cpu}, SCHED_FIFO 80; "

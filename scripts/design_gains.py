@@ -3,7 +3,7 @@
 What a control engineer does with an identified model: linearise the stage at
 its operating point (sim_plant.linearize), read off the modal mass, stiffness
 and input gain of each DOF, and place the poles.  Prints YAML for the
-`controller:` section; the defaults in maglevd/schema.py came from this.
+`controller:` section; the defaults in maglevd/config/schema.py came from this.
 
     python scripts/design_gains.py [--f-pid 60] [--zeta 1.0] [--beta 0.3]
 
@@ -23,8 +23,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from maglevd.config import defaults                         # noqa: E402
-from maglevd.kinematics import currents_from_modal, gaps_from_pose, geometry  # noqa: E402
+from maglevd.config.loader import defaults                         # noqa: E402
+from maglevd.rt.kinematics import currents_from_modal, gaps_from_pose, geometry  # noqa: E402
 from maglevd.controllers.pid_naive import PAIRING           # noqa: E402
 from sim_plant import layout as L                           # noqa: E402
 from sim_plant.build import build_stage                     # noqa: E402

@@ -57,7 +57,7 @@ def main():
     ap.add_argument("--rate", type=float, default=20000.0)
     ap.add_argument("--subscribers", type=int, default=3)
     a = ap.parse_args()
-    from maglevd.control_client import request
+    from maglevd.net.control_client import request
     with tempfile.TemporaryDirectory() as d:
         port = 31000 + os.getpid() % 1000
         cfg = os.path.join(d, "soak.yaml")

@@ -5,9 +5,9 @@ import sys
 import numpy as np
 import pytest
 
-from maglevd.config import defaults
-from maglevd.cycle import run_lockstep
-from maglevd.loop_setup import make_card, make_loop
+from maglevd.config.loader import defaults
+from maglevd.rt.cycle import run_lockstep
+from maglevd.rt.wiring import make_card, make_loop
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from maglevd.config import defaults
+from maglevd.config.loader import defaults
 from maglevd.controllers import adaptive, pid_kinematic, pid_naive
 from maglevd.controllers.registry import make_arrays
 

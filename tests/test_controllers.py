@@ -7,14 +7,14 @@ import sys
 import numpy as np
 import pytest
 
-from maglevd.config import ConfigError, defaults, load
+from maglevd.config.loader import ConfigError, defaults, load
 from maglevd.controllers import adaptive
 from maglevd.controllers.adaptive_law import (
     EST_DA, EST_DB, EST_DC, EST_V, N_EST, adaptive_law,
 )
 from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.registry import make_arrays
-from maglevd.kinematics import currents_from_modal, modal_from_currents
+from maglevd.rt.kinematics import currents_from_modal, modal_from_currents
 from tests.conftest import REPO, run_rows
 
 TABLE2 = os.path.join(REPO, "configs", "table2.yaml")

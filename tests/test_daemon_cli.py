@@ -12,7 +12,7 @@ import pytest
 import yaml
 import zmq
 
-from maglevd.control_client import request
+from maglevd.net.control_client import request
 from tests.conftest import REPO
 from tests.mcap_read import read_log, summary
 
@@ -262,7 +262,7 @@ def test_a_full_disk_stops_logging_not_control(daemon_env):
         _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert "logging stopped" in err
-    from maglevd.recover import recover_log
+    from maglevd.log.recover import recover_log
     r = recover_log(env["log"], str(env["tmp"] / "recovered.mcap"))           # what reached the disk
     assert r["samples"] > 0 and r["seq_gaps"] == 0
 

@@ -7,8 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from maglevd.config import defaults, load
-from maglevd.offline_sim import run_sim
+from maglevd.config.loader import defaults, load
+from maglevd.tools.offline_sim import run_sim
 from hal.channels import ChannelMap
 from hal.sim_card import SimCard, WATCHDOG, WD_TRIPS
 from tests.conftest import REPO

@@ -1,7 +1,7 @@
 """Pose <-> sensor readings (paper 001 eq. 13)."""
 import numpy as np
 
-from maglevd.kinematics import gaps_from_pose, geometry, pose_from_gaps
+from maglevd.rt.kinematics import gaps_from_pose, geometry, pose_from_gaps
 from sim_plant.build import build_stage
 from sim_plant.dynamics import sensor_displacements
 

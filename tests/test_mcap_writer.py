@@ -15,8 +15,8 @@ from mcap.records import Chunk, Message, MessageIndex
 from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap_protobuf.decoder import DecoderFactory
 
-from maglevd.mcap_log.proto_layout import Field, FixedProtoMessage
-from maglevd.mcap_log.writer import McapLogWriter
+from maglevd.log.proto_layout import Field, FixedProtoMessage
+from maglevd.log.mcap_writer import McapLogWriter
 
 SAMPLE = FixedProtoMessage(
     "maglevd.Sample",

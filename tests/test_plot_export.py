@@ -1,4 +1,4 @@
-"""maglevd.plot (PNG overview) and maglevd.export (CSV / Parquet table) on a small sim log."""
+"""maglevd.tools.plot (PNG overview) and maglevd.tools.export (CSV / Parquet table) on a small sim log."""
 import csv
 import os
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import yaml
 
-from maglevd.config import defaults
-from maglevd.export import export_log
-from maglevd.log_reader import Log, LogError
-from maglevd.plot import envelope, plot_log
+from maglevd.config.loader import defaults
+from maglevd.tools.export import export_log
+from maglevd.log.reader import Log, LogError
+from maglevd.tools.plot import envelope, plot_log
 from sim_plant.layout import DOF_NAMES
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -25,7 +25,7 @@ def _config():
 
 @pytest.fixture(scope="module")
 def sim_log(tmp_path_factory):
-    from maglevd.offline_sim import run_sim
+    from maglevd.tools.offline_sim import run_sim
     path = tmp_path_factory.mktemp("log") / "run.mcap"
     run_sim(_config(), 0.2, str(path), progress=False)
     return str(path)
@@ -34,7 +34,7 @@ def sim_log(tmp_path_factory):
 @pytest.fixture(scope="module")
 def timing_log(tmp_path_factory):
     """A log with /maglev/timing, as the daemon writes one (lockstep rows with made-up timings)."""
-    from maglevd.sample_log import LoggedController, SampleLog
+    from maglevd.log.sample_log import LoggedController, SampleLog
     from tests.conftest import run_rows
     config = _config()
     rows, loop = run_rows(config, 3000)

@@ -1,4 +1,4 @@
-"""maglevd.recover: rebuilding a complete log from one cut off at an arbitrary byte."""
+"""maglevd.log.recover: rebuilding a complete log from one cut off at an arbitrary byte."""
 import hashlib
 import json
 import os
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from maglevd.config import defaults
-from maglevd.log_reader import Log
-from maglevd.offline_sim import run_sim
-from maglevd.recover import RecoverError, recover_log
+from maglevd.config.loader import defaults
+from maglevd.log.reader import Log
+from maglevd.tools.offline_sim import run_sim
+from maglevd.log.recover import RecoverError, recover_log
 
 from tests.conftest import maglevd
 

@@ -7,13 +7,13 @@ import pytest
 import yaml
 import zmq
 
-from maglevd.config import defaults
-from maglevd.log_format import EVENT_SCHEMA, FORMAT_VERSION, log_time_ns, sample_message
-from maglevd.log_reader import Log
-from maglevd.mcap_log.writer import McapLogWriter
-from maglevd.offline_sim import run_sim
-from maglevd.replay import replay_log
-from maglevd.verify import verify_log
+from maglevd.config.loader import defaults
+from maglevd.log.format import EVENT_SCHEMA, FORMAT_VERSION, log_time_ns, sample_message
+from maglevd.log.reader import Log
+from maglevd.log.mcap_writer import McapLogWriter
+from maglevd.tools.offline_sim import run_sim
+from maglevd.tools.replay import replay_log
+from maglevd.tools.verify import verify_log
 from tests.conftest import maglevd
 
 

@@ -1,4 +1,4 @@
-"""maglevd.sd_notify against real unix datagram sockets standing in for systemd."""
+"""maglevd.daemon.sd_notify against real unix datagram sockets standing in for systemd."""
 import os
 import shutil
 import socket
@@ -9,7 +9,7 @@ import uuid
 
 import pytest
 
-from maglevd.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
+from maglevd.daemon.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
 
 WAIT_S = 5.0    # generous upper bound for anything that should happen "soon"
 

@@ -8,8 +8,8 @@ import msgpack
 import pytest
 import zmq
 
-from maglevd import watch
-from maglevd.watch import COILS, DOFS, render, run_watch
+from maglevd.tools import watch
+from maglevd.tools.watch import COILS, DOFS, render, run_watch
 
 ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
 

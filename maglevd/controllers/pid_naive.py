@@ -11,7 +11,7 @@ from numba import njit
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import pid_update
 from maglevd.controllers.stages import S_I_CMD, S_REF, S_VEL, begin, finish_currents
-from maglevd.kinematics import gaps_from_pose
+from maglevd.rt.kinematics import gaps_from_pose
 
 # sensor j drives coil PAIRING[j]
 PAIRING = (0, 4, 1, 2, 3)          # h1->I1, h2->ID, h3->I2, h4->IA, h5->IC

@@ -10,7 +10,7 @@ from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.layout import COMMON_GAINS as G, COMMON_STATE as S
 from maglevd.controllers.reference import reference
 from maglevd.controllers.velocity_filter import velocity_step
-from maglevd.kinematics import currents_from_modal
+from maglevd.rt.kinematics import currents_from_modal
 
 G_DT, G_VEL_W, G_VEL_ZETA = G.offset("dt"), G.offset("vel_w"), G.offset("vel_zeta")
 G_CUR_KP, G_CUR_KI, G_CUR_FF = G.offset("cur_kp"), G.offset("cur_ki"), G.offset("cur_ff")

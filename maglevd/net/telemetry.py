@@ -63,7 +63,7 @@ class TelemetryPublisher(threading.Thread):
         self.dac_lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
         self.controller_offsets = controller_offsets     # bank index -> offset of its state in ctrl
         self.status_fn = status_fn
-        self.bridge = bridge                             # maglevd.foxglove_bridge, or None
+        self.bridge = bridge                             # maglevd.net.foxglove_bridge, or None
         self.sent = 0
         self.dropped = 0
         self._halt = threading.Event()
@@ -88,7 +88,7 @@ class TelemetryPublisher(threading.Thread):
             self.dropped += 1
 
     def run(self):
-        from maglevd.rt_shared import CYCLES
+        from maglevd.rt.shared import CYCLES
         cap = self.ring.shape[0]
         next_seq = None
         next_status = 0.0

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from maglevd.rt_shared import CYCLES, STATE, STATE_NAMES
+from maglevd.rt.shared import CYCLES, STATE, STATE_NAMES
 from maglevd.safety import faults
 from maglevd.safety.monitor import S_CHANNEL, S_LATCH, S_SAMPLE
 

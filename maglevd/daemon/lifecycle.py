@@ -1,10 +1,10 @@
 """`maglevd run`: the real-time daemon.
 
-Threads (cf. cactus-rt): the loop thread runs maglevd.rt_loop.run_realtime
+Threads (cf. cactus-rt): the loop thread runs maglevd.rt.loop.run_realtime
 with the GIL released, pinned and SCHED_FIFO where granted; around it, in
 Python, the logger (log_drain), the telemetry publisher, the control server
 and the systemd watchdog.  They share only the preallocated arrays of
-maglevd.rt_shared.  Lifecycle: idle -> armed -> running -> stopping ->
+maglevd.rt.shared.  Lifecycle: idle -> armed -> running -> stopping ->
 stopped, or fault; each change is an event in /maglev/event.
 """
 import copy
@@ -18,21 +18,23 @@ import numpy as np
 import yaml
 import zmq
 
-from maglevd import __version__, rt_features, rt_shared as sh, runtime_dir
-from maglevd.config import ConfigError, apply_override
-from maglevd.control_server import ControlServer
+from maglevd import __version__
+from maglevd.daemon import rt_host as rt_features, runtime_dir
+from maglevd.rt import shared as sh
+from maglevd.config.loader import ConfigError, apply_override
+from maglevd.net.control_server import ControlServer
 from maglevd.controllers import bank
-from maglevd.kinematics import geometry
-from maglevd.log_drain import LogDrain
-from maglevd.loop_setup import make_card
+from maglevd.rt.kinematics import geometry
+from maglevd.log.drain import LogDrain
+from maglevd.rt.wiring import make_card
 from hal.rt_clock import timespec
-from maglevd.rt_loop import run_realtime
+from maglevd.rt.loop import run_realtime
 from maglevd.safety import faults
 from maglevd.safety.monitor import S_CHANNEL, S_LATCH, S_SAMPLE, build_limits, new_state as new_safety_state
-from maglevd.sample_log import LoggedController, SampleLog
-from maglevd.sample_row import RowLayout
-from maglevd.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
-from maglevd.telemetry import TelemetryPublisher, check_endpoint
+from maglevd.log.sample_log import LoggedController, SampleLog
+from maglevd.rt.sample_row import RowLayout
+from maglevd.daemon.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
+from maglevd.net.telemetry import TelemetryPublisher, check_endpoint
 
 SWITCH_NAMES = {"none": "none", "pid": None, "pid_kinematic": "pid_kinematic", "kinematic": "pid_kinematic",
                 "pid_naive": "pid_naive", "naive": "pid_naive", "adaptive": "adaptive"}
@@ -318,7 +320,7 @@ class Daemon:
                 bridge = None
                 fox = self.config["foxglove"]
                 if fox["enabled"]:
-                    from maglevd.foxglove_bridge import FoxgloveBridge
+                    from maglevd.net.foxglove_bridge import FoxgloveBridge
                     bridge = FoxgloveBridge(fox["host"], fox["port"], fox["allow_remote"])
                     self.features["foxglove"] = f"ws://{fox['host']}:{bridge.port}"
                 self.telemetry = TelemetryPublisher(self.context, self.config, self.ring, self.layout, self.status,

@@ -1,6 +1,6 @@
 """`maglevd replay FILE.mcap`: publish a log on the telemetry, as if it were live.
 
-The same topics and payloads as the daemon's telemetry (maglevd.telemetry),
+The same topics and payloads as the daemon's telemetry (maglevd.net.telemetry),
 decimated to the log's telemetry rate and paced by the logged times, divided
 by --speed (0: as fast as possible).  Replay may block on a slow subscriber
 rather than drop: unlike the live loop, nothing real-time waits on it.
@@ -12,9 +12,9 @@ import numpy as np
 import zmq
 
 from maglevd.controllers.layout import COMMON_STATE
-from maglevd.log_reader import Log
-from maglevd.progress import Progress
-from maglevd.telemetry import sample_payload
+from maglevd.log.reader import Log
+from maglevd.tools.progress import Progress
+from maglevd.net.telemetry import sample_payload
 
 TOPICS = ("maglev/sample", "maglev/status")
 
@@ -22,7 +22,7 @@ TOPICS = ("maglev/sample", "maglev/status")
 def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait_s=0.5, progress=True,
                foxglove_port=None):
     """Publish; returns {samples, published, seconds}.  foxglove_port: also serve a
-    Foxglove WebSocket on 127.0.0.1:port (maglevd.foxglove_bridge)."""
+    Foxglove WebSocket on 127.0.0.1:port (maglevd.net.foxglove_bridge)."""
     with Log(path) as log:
         config = log.config
         s = log.columns("/maglev/sample")
@@ -51,7 +51,7 @@ def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait
         raise ValueError(f"cannot publish on {endpoint}: {e} (is a live maglevd using it? use --endpoint)") from None
     bridge = None
     if foxglove_port is not None:
-        from maglevd.foxglove_bridge import FoxgloveBridge
+        from maglevd.net.foxglove_bridge import FoxgloveBridge
         bridge = FoxgloveBridge(port=foxglove_port)
 
     def send(topic, payload):

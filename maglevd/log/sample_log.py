@@ -1,7 +1,7 @@
 """The sample log: loop rows -> MCAP chunks, on a background thread.
 
 `SampleLog` owns an McapLogWriter with the maglevd channels registered
-(maglevd.log_format).  Controllers: a list of LoggedController; with more
+(maglevd.log.format).  Controllers: a list of LoggedController; with more
 than one (the daemon's bank), each row's active controller index picks the
 topic its state goes to, so a block is split where the controller switched.  `submit(rows)` hands a block of loop rows to a writer
 thread; encoding, compression (which releases the GIL) and the file write run
@@ -16,11 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from maglevd import __version__
-from maglevd.log_format import (
+from maglevd.log.format import (
     EVENT_SCHEMA, FORMAT_VERSION, TIMING_MESSAGE, TRUTH_MESSAGE, controller_columns, controller_message,
     controller_topic, log_time_ns, sample_columns, sample_message, timing_columns, truth_columns,
 )
-from maglevd.mcap_log.writer import McapLogWriter
+from maglevd.log.mcap_writer import McapLogWriter
 
 
 @dataclass(frozen=True)

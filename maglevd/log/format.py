@@ -16,7 +16,7 @@ the derived plant parameters; the config is also attached as config.yaml.
 """
 import numpy as np
 
-from maglevd.mcap_log.proto_layout import Field, FixedProtoMessage
+from maglevd.log.proto_layout import Field, FixedProtoMessage
 from sim_plant.layout import DOF_NAMES
 
 FORMAT_VERSION = "1"
@@ -58,7 +58,7 @@ def timing_columns(rows, layout):
 
 
 def sample_columns(rows, layout):
-    """/maglev/sample columns from loop rows (maglevd.sample_row)."""
+    """/maglev/sample columns from loop rows (maglevd.rt.sample_row)."""
     pose = rows[:, layout.pose]
     cols = {"t": rows[:, 0], "seq": rows[:, 1].astype(np.uint64),
             "adc": rows[:, layout.adc].astype(np.int32), "dac": rows[:, layout.dac].astype(np.int32),

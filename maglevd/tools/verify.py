@@ -5,7 +5,7 @@ What the log holds for it: the effective config (metadata), hence the initial
 gains and controller state (both built deterministically from it); every
 sample's ADC codes, time and DAC codes; `gains` and `switch` events with the
 sample they took effect at.  The kernels are the loop's own
-(maglevd.cycle.controller_outputs), so a pass proves the log describes the
+(maglevd.rt.cycle.controller_outputs), so a pass proves the log describes the
 controller exactly.  A log with missing samples cannot be verified and says so.
 """
 import copy
@@ -16,12 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from hal.channels import ChannelMap
-from maglevd.config import apply_override
+from maglevd.config.loader import apply_override
 from maglevd.controllers import bank
 from maglevd.controllers.registry import controller_module, make_arrays
-from maglevd.cycle import recompute_dac
-from maglevd.kinematics import geometry
-from maglevd.log_reader import Log, LogError
+from maglevd.rt.cycle import recompute_dac
+from maglevd.rt.kinematics import geometry
+from maglevd.log.reader import Log, LogError
 from maglevd.safety import faults
 from maglevd.safety.monitor import L_REARM, build_limits, latch, new_state, try_reset
 

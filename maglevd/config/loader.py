@@ -10,7 +10,7 @@ import re
 
 import yaml
 
-from maglevd.schema import SCHEMA, Param
+from maglevd.config.schema import SCHEMA, Param
 from sim_plant.scenario import EVENT_KINDS
 
 

@@ -1,7 +1,7 @@
 """Wire a card, a controller and the preallocated buffers for the control cycle.
 
 Used by `maglevd sim` (lockstep) and, later, the real-time daemon, so both run
-exactly the same compiled cycle (maglevd.cycle).
+exactly the same compiled cycle (maglevd.rt.cycle).
 """
 from dataclasses import dataclass
 
@@ -11,9 +11,9 @@ from hal.card import Card
 from hal.channels import ChannelMap
 from hal.sim_card import SimCard
 from maglevd.controllers.registry import controller_module, make_arrays
-from maglevd.kinematics import geometry
+from maglevd.rt.kinematics import geometry
 from maglevd.safety.monitor import build_limits, new_state
-from maglevd.sample_row import RowLayout
+from maglevd.rt.sample_row import RowLayout
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """Read a maglevd MCAP log back into numpy columns.
 
-The fixed-layout messages (maglevd.log_format) decode vectorised; the message
+The fixed-layout messages (maglevd.log.format) decode vectorised; the message
 layouts are rebuilt from the config stored in the log's metadata, and the
 schema name of each channel is checked against them, so a foreign or
 mismatched file is refused with a clear LogError rather than misread.
@@ -13,9 +13,9 @@ import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from maglevd.config import read_yaml
+from maglevd.config.loader import read_yaml
 from maglevd.controllers.registry import controller_module
-from maglevd.log_format import (
+from maglevd.log.format import (
     TIMING_MESSAGE, TRUTH_MESSAGE, controller_message, controller_topic, sample_message,
 )
 

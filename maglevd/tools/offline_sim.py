@@ -13,12 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
-from maglevd.cycle import run_lockstep
-from maglevd.loop_setup import make_card, make_loop
-from maglevd.progress import Progress
+from maglevd.rt.cycle import run_lockstep
+from maglevd.rt.wiring import make_card, make_loop
+from maglevd.tools.progress import Progress
 from maglevd.safety import faults
 from maglevd.safety.monitor import S_CHANNEL, S_SAMPLE
-from maglevd.sample_log import LoggedController, SampleLog
+from maglevd.log.sample_log import LoggedController, SampleLog
 
 
 @dataclass

@@ -5,7 +5,7 @@ import os
 import signal
 import sys
 
-from maglevd.config import ConfigError, load
+from maglevd.config.loader import ConfigError, load
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -17,7 +17,7 @@ def _fail(message):
 
 
 def _check_output_path(path, option="--out"):
-    from maglevd.output_path import check_output_path
+    from maglevd.tools.output_path import check_output_path
     try:
         check_output_path(path)
     except ValueError as e:
@@ -43,7 +43,7 @@ def cmd_sim(args):
         _check_output_path(args.out)
     except ConfigError as e:
         return _fail(e)
-    from maglevd.offline_sim import run_sim   # numba import only once the input is known good
+    from maglevd.tools.offline_sim import run_sim   # numba import only once the input is known good
     _interrupt_on_sigterm()
     result = run_sim(config, args.duration, args.out, progress=not args.quiet)
     speed = result.sim_seconds / result.wall_seconds if result.wall_seconds > 0 else float("inf")
@@ -64,13 +64,13 @@ def cmd_config(args):
 
 
 def _runtime(args):
-    from maglevd import runtime_dir
+    from maglevd.daemon import runtime_dir
     rdir = runtime_dir.resolve(getattr(args, "runtime_dir", None))
     return rdir, args.endpoint or runtime_dir.control_endpoint(rdir)
 
 
 def _ask(args, message, timeout_s=5.0):
-    from maglevd.control_client import DaemonUnreachable, request
+    from maglevd.net.control_client import DaemonUnreachable, request
     _, endpoint = _runtime(args)
     try:
         return request(endpoint, message, timeout_s)
@@ -104,8 +104,8 @@ def cmd_run(args):
             raise ConfigError(f"--duration: must be a positive number of seconds, got {args.duration}")
     except ConfigError as e:
         return _fail(e)
-    from maglevd.daemon import Daemon
-    from maglevd.runtime_dir import AlreadyRunning
+    from maglevd.daemon.lifecycle import Daemon
+    from maglevd.daemon.runtime_dir import AlreadyRunning
     try:
         daemon = Daemon(config, os.path.abspath(log), config_source=os.path.abspath(args.config),
                         duration_s=args.duration)
@@ -126,7 +126,7 @@ def cmd_start(args):
     import subprocess
     import time
     rdir, endpoint = _runtime(args)
-    from maglevd.control_client import DaemonUnreachable, request
+    from maglevd.net.control_client import DaemonUnreachable, request
     try:
         reply = request(endpoint, {"cmd": "ping"}, 1.0)
         print(f"maglevd: already running (pid {reply.get('pid')}) at {endpoint}", file=sys.stderr)
@@ -138,7 +138,7 @@ def cmd_start(args):
         _check_output_path(args.log or _default_log_path(), "--log")
     except ConfigError as e:
         return _fail(e)
-    from maglevd import runtime_dir
+    from maglevd.daemon import runtime_dir
     runtime_dir.ensure_private(rdir)
     out = open(os.path.join(rdir, "daemon.log"), "ab")
     argv = [sys.executable, "-m", "maglevd.cli", "run", "--config", os.path.abspath(args.config),
@@ -222,7 +222,7 @@ def _flatten(prefix, node, out):
 
 
 def cmd_gains(args):
-    from maglevd.config import parse_override, read_yaml
+    from maglevd.config.loader import parse_override, read_yaml
     values = {}
     try:
         if args.action == "set":
@@ -273,7 +273,7 @@ def cmd_reset(args):
 
 
 def cmd_recover(args):
-    from maglevd.recover import RecoverError, recover_log
+    from maglevd.log.recover import RecoverError, recover_log
     try:
         r = recover_log(args.file, args.output)
     except RecoverError as e:
@@ -286,8 +286,8 @@ def cmd_recover(args):
 
 
 def cmd_plot(args):
-    from maglevd.log_reader import LogError
-    from maglevd.plot import plot_log
+    from maglevd.log.reader import LogError
+    from maglevd.tools.plot import plot_log
     try:
         print(f"maglevd plot: {plot_log(args.file, args.output, truth=args.truth)}")
     except (LogError, ValueError) as e:
@@ -296,8 +296,8 @@ def cmd_plot(args):
 
 
 def cmd_export(args):
-    from maglevd.export import export_log
-    from maglevd.log_reader import LogError
+    from maglevd.tools.export import export_log
+    from maglevd.log.reader import LogError
     out = args.output or os.path.splitext(args.file)[0] + "." + args.format
     try:
         r = export_log(args.file, out, args.format)
@@ -308,7 +308,7 @@ def cmd_export(args):
 
 
 def cmd_watch(args):
-    from maglevd.watch import run_watch
+    from maglevd.tools.watch import run_watch
     endpoint = args.telemetry
     if endpoint is None:
         reply = _ask(args, {"cmd": "status"}, 1.0)
@@ -317,10 +317,10 @@ def cmd_watch(args):
 
 
 def cmd_replay(args):
-    from maglevd.log_reader import LogError
+    from maglevd.log.reader import LogError
     try:
         if args.verify:
-            from maglevd.verify import verify_log
+            from maglevd.tools.verify import verify_log
             res = verify_log(args.file)
             rate = res.samples_checked / res.seconds if res.seconds else 0
             print(f"maglevd verify: {'PASS' if res.ok else 'FAIL'}: {res.message}"
@@ -328,10 +328,10 @@ def cmd_replay(args):
             if not res.ok:
                 return 1
         if args.plot:
-            from maglevd.plot import plot_log
+            from maglevd.tools.plot import plot_log
             print(f"maglevd plot: {plot_log(args.file, args.plot)}")
         if not args.verify and not args.plot:
-            from maglevd.replay import TOPICS, replay_log
+            from maglevd.tools.replay import TOPICS, replay_log
             topics = tuple(args.topics) if args.topics else TOPICS
             unknown = set(topics) - set(TOPICS)
             if unknown:
@@ -350,8 +350,8 @@ def cmd_replay(args):
 
 
 def cmd_report(args):
-    from maglevd.log_reader import LogError
-    from maglevd.report import analyse, format_text, report_json
+    from maglevd.log.reader import LogError
+    from maglevd.tools.report import analyse, format_text, report_json
     try:
         rep = analyse(args.file, truth=args.truth, steady_fraction=args.steady_fraction)
     except (LogError, ValueError) as e:

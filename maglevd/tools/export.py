@@ -21,9 +21,9 @@ import secrets
 
 import numpy as np
 
-from maglevd.log_format import TIMING_MESSAGE
-from maglevd.log_reader import Log, LogError
-from maglevd.output_path import check_output_path
+from maglevd.log.format import TIMING_MESSAGE
+from maglevd.log.reader import Log, LogError
+from maglevd.tools.output_path import check_output_path
 from sim_plant.layout import DOF_NAMES
 
 FORMATS = ("csv", "parquet")
@@ -35,7 +35,7 @@ def timing_columns(log):
     """/maglev/timing columns of an open Log, or None when the log has no timing (lockstep runs).
 
     Log.messages lists no layout for /maglev/timing, so Log.columns would refuse the
-    topic; the layout it is written with (maglevd.log_format.TIMING_MESSAGE) is
+    topic; the layout it is written with (maglevd.log.format.TIMING_MESSAGE) is
     supplied here, and Log.columns still checks the channel's schema name against it."""
     if not log.has(TIMING_TOPIC):
         return None

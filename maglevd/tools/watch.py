@@ -2,7 +2,7 @@
 
 Connects a SUB socket to the telemetry endpoint (default ``tcp://127.0.0.1:9872``), subscribes to
 ``maglev/`` and decodes the multipart ``[topic, msgpack payload]`` messages published by
-``maglevd.telemetry`` (or by a log replay):
+``maglevd.net.telemetry`` (or by a log replay):
 
 - ``maglev/sample`` (decimated, ~1 kHz): pose, ref, error, coil currents/commands, DAC volts, timing;
 - ``maglev/status`` (2 Hz): state, controller, loop rate, counters and lateness/exec percentiles.
@@ -552,7 +552,7 @@ def run_watch(endpoint: str = DEFAULT_ENDPOINT, duration_s: float | None = None,
 
 
 # ----------------------------------------------------------------------------------------------
-# command line (`maglevd watch` is wired in maglevd.cli; `python -m maglevd.watch` works too)
+# command line (`maglevd watch` is wired in maglevd.cli.main; `python -m maglevd.tools.watch` works too)
 # ----------------------------------------------------------------------------------------------
 
 def _positive(text):

@@ -4,7 +4,7 @@ A column of panels sharing the time axis:
     X, theta, Z, phi, psi   measured pose (µm, µrad), the true pose dashed when the
                             log has /sim/truth, the reference dotted when it moves;
                             a text box with the report's settling (2 %), overshoot
-                            and resolution for that DOF (maglevd.report.analyse)
+                            and resolution for that DOF (maglevd.tools.report.analyse)
     coil currents           measured, and commanded (dashed) when the controller logs i_cmd
     DAC volts               the 5 coils' output, with the amplifier clamp ±clamp_v
     loop timing             lateness / execution time (µs) from /maglev/timing;
@@ -20,10 +20,10 @@ import os
 
 import numpy as np
 
-from maglevd.export import atomic_output, timing_columns
-from maglevd.output_path import check_output_path
-from maglevd.log_reader import Log, LogError
-from maglevd.report import analyse
+from maglevd.tools.export import atomic_output, timing_columns
+from maglevd.tools.output_path import check_output_path
+from maglevd.log.reader import Log, LogError
+from maglevd.tools.report import analyse
 from sim_plant.layout import COIL_NAMES, DOF_NAMES
 
 MAX_POINTS = 5000                   # per drawn line

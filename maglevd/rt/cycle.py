@@ -18,7 +18,7 @@ done during warm-up before the loop is armed.
 from numba import njit
 
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
-from maglevd.kinematics import pose_from_gaps
+from maglevd.rt.kinematics import pose_from_gaps
 from maglevd.safety.monitor import SAFE_CODE, safety_step
 
 

@@ -5,8 +5,8 @@ import json
 
 import numpy as np
 
-from maglevd import metrics
-from maglevd.log_reader import Log
+from maglevd.tools import metrics
+from maglevd.log.reader import Log
 from sim_plant.layout import COIL_NAMES, DOF_NAMES
 
 ANGLES = ("theta", "phi", "psi")

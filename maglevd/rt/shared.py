@@ -9,7 +9,7 @@ Written by one side, read by the other, never locked:
   timing   int64[2, N_BINS]  loop -> Python: 1 us histograms of wake-up
                              lateness (row 0) and execution time (row 1)
   ring     float64[cap, w]   loop -> logger/telemetry: sample rows
-                             (maglevd.sample_row); status[CYCLES] counts rows
+                             (maglevd.rt.sample_row); status[CYCLES] counts rows
                              written; a reader that falls cap rows behind has
                              lost samples
   params   int64[N_PARAMS]   Python -> loop, fixed before start

@@ -2,7 +2,7 @@
 
 One compiled function, run by one thread with the GIL released.  Each cycle:
 wait for the deadline (sleep until spin_ns before it, then spin), apply a
-pending mailbox command, run maglevd.cycle.control_cycle into the next ring
+pending mailbox command, run maglevd.rt.cycle.control_cycle into the next ring
 row, record wake-up lateness and execution time, publish the row.  Overrun
 policy: skip the missed deadlines (POLICY_SKIP) or run them back to back
 (POLICY_CATCH_UP).  fault_after consecutive overruns, after `grace` cycles,
@@ -13,12 +13,12 @@ card's safe output is driven before returning.
 """
 from numba import njit
 
-from maglevd.cycle import control_cycle
+from maglevd.rt.cycle import control_cycle
 from maglevd.controllers.bank import ACTIVE, G_BOUNDS, PENDING
 from maglevd.safety import faults
 from maglevd.safety.monitor import L_REARM, latch, try_reset
 from hal.rt_clock import monotonic_ns, sleep_until_ns
-from maglevd.rt_shared import (
+from maglevd.rt.shared import (
     APPLIED, APPLIED_SAMPLE, ARMED, CMD_GAINS, CMD_RESET, CMD_SWITCH, CONSECUTIVE, RESET_REFUSED, CYCLES, EXEC_MAX, FAULT, FAULT_CODE,
     LAST_WAKE_NS, LATE_MAX, MB_DATA, MB_INDEX, MB_KIND, MB_LEN, MB_SEQ, N_BINS, OVERRUNS,
     P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES, P_PERIOD_NS, P_POLICY, P_SPIN_NS, POLICY_SKIP, RUNNING, SKIPPED,

@@ -1,9 +1,9 @@
 """Rebuild a complete MCAP log from one cut off by a crash or power loss.
 
-maglevd's writer (maglevd.mcap_log.writer) flushes the file after every
+maglevd's writer (maglevd.log.mcap_writer) flushes the file after every
 Chunk + MessageIndex block, so a log cut at an arbitrary byte still holds every
 chunk written before the cut, but no summary or footer, and
-`mcap.reader.make_reader` (hence `maglevd.log_reader.Log` and `maglevd report`)
+`mcap.reader.make_reader` (hence `maglevd.log.reader.Log` and `maglevd report`)
 cannot open it.  `recover_log(path, out)` reads `path` front to back with
 `mcap.stream_reader.StreamReader`, keeps the Header, Schema, Channel, Metadata
 and Attachment records and the messages of every complete chunk (CRC checked),
@@ -26,7 +26,7 @@ only ever read.  A file that is already complete is rewritten the same way
 (complete=True, lost_bytes=0).  Problems that leave nothing to recover raise
 RecoverError (a ValueError) with a message that says what is wrong.
 
-    python -m maglevd.recover CUT.mcap RECOVERED.mcap      # prints the result as JSON
+    python -m maglevd.log.recover CUT.mcap RECOVERED.mcap      # prints the result as JSON
 """
 import json
 import os
@@ -312,7 +312,7 @@ class _Recovery:
     def _add_event(self, lost, est):
         w = self.writer
         if self.event_channel is None:
-            from maglevd.log_format import EVENT_SCHEMA
+            from maglevd.log.format import EVENT_SCHEMA
             sid = w.register_schema("maglevd.Event", "jsonschema",
                                     json.dumps(EVENT_SCHEMA, separators=(",", ":")).encode())
             cid = w.register_channel(EVENT_TOPIC, "json", sid)
@@ -403,7 +403,7 @@ def _varint(data, pos):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 2:
-        print("usage: python -m maglevd.recover CUT.mcap RECOVERED.mcap", file=sys.stderr)
+        print("usage: python -m maglevd.log.recover CUT.mcap RECOVERED.mcap", file=sys.stderr)
         return 2
     try:
         result = recover_log(argv[0], argv[1])
