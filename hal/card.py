@@ -7,11 +7,13 @@ kernels compiled with numba, called from inside the compiled loop:
     write_dac(device, t, dac_codes)       latch the DAC outputs at time t
     safe_output(device, t)                drive every output to its safe value (0 V)
 
-``device`` is the tuple of arrays the backend keeps its state in; ``aux`` is
-a float64 array of backend diagnostics logged beside each sample (the sim
-backend puts the true pose there; a real card may leave it empty).  The loop
-receives the kernels as arguments, so a new backend is a new subclass and
-never a change to the loop.
+``device`` is the tuple (or namedtuple) of arrays the backend keeps its state
+in; ``aux`` is a float64 array of backend diagnostics logged beside each
+sample.  A card describes its aux values itself: ``aux_fields`` names them
+(name, count), and they are logged on ``aux_topic`` as the protobuf message
+``aux_message`` (the sim backend: the true pose on /sim/truth; a card without
+aux values logs no such channel).  The loop receives the kernels as
+arguments, so a new backend is a new subclass and never a change to the loop.
 """
 from abc import ABC, abstractmethod
 
@@ -24,13 +26,28 @@ class Card(ABC):
     read_adc = None
     write_dac = None
     safe_output = None
-    #: number of aux values read_adc fills
-    n_aux = 0
-    aux_names: tuple = ()
+    #: the aux values read_adc fills, as (name, count), and where they are logged
+    aux_fields: tuple = ()
+    aux_topic: str | None = None
+    aux_message: str = ""
 
     def __init__(self, channels: ChannelMap):
         self.channels = channels
         self.device = None
+
+    @classmethod
+    def aux_size(cls):
+        """How many aux values read_adc fills."""
+        return sum(count for _, count in cls.aux_fields)
+
+    @property
+    def n_aux(self):
+        return self.aux_size()
+
+    @classmethod
+    def from_config(cls, config):
+        """The card a validated maglevd config describes, not yet opened."""
+        return cls(ChannelMap.from_config(config["hal"]))
 
     @abstractmethod
     def open(self):

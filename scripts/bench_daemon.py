@@ -71,20 +71,17 @@ def telemetry_latency(endpoint, t0_ns_fn, stop):
 
 
 def logger_capacity(width, seconds=3.0):
-    from maglevd.log.sample_log import LoggedController, SampleLog
-    from maglevd.rt.sample_row import RowLayout
-    from hal.channels import ChannelMap
+    from hal.sim_card import SimCard
     from maglevd.config.loader import defaults
-    from maglevd.controllers import bank
-    ch = ChannelMap.from_config(defaults()["hal"])
-    layout = RowLayout(10, 5, 16, bank.S_END)
+    from maglevd.log.sample_log import SampleLog
+    from maglevd.rt.wiring import make_loop
+    loop = make_loop(defaults(), None, live_switch=True)       # the daemon's row layout, with the sim card's aux
+    layout = type(loop.layout)(10, 5, SimCard.aux_size(), loop.layout.ctrl.stop - loop.layout.ctrl.start)
     rng = np.random.default_rng(0)
     block = rng.normal(size=(2000, layout.width))
     block[:, layout.ctrl.start] = 1.0
     with tempfile.TemporaryDirectory() as d:
-        ctrls = [LoggedController(n, m.STATE, bank.S_BOUNDS[k], k) for k, (n, m) in
-                 enumerate(zip(bank.NAMES, bank.MODULES)) if n != "none"]
-        log = SampleLog(os.path.join(d, "cap.mcap"), layout, ch, 20000.0, True, ctrls, 0, True)
+        log = SampleLog(os.path.join(d, "cap.mcap"), layout, loop.channels, 20000.0, SimCard, loop.logged, 0, True)
         n, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
             rows = block.copy()
@@ -103,17 +100,17 @@ def main():
     ap.add_argument("--controller", default="pid")
     a = ap.parse_args()
     from maglevd.net.control_client import request
-    from maglevd.daemon import rt_host as rt_features
+    from maglevd.daemon import rt_host
     period_us = int(round(1e6 / a.rate))
     cpu = os.cpu_count() - 1
     print(f"{a.rate:.0f} Hz ({period_us} us), {a.seconds:.0f} s each, CPU {cpu}, SCHED_FIFO 80; "
-          f"RT throttling before the run: {rt_features.describe_throttling()}")
+          f"RT throttling before the run: {rt_host.describe_throttling()}")
     rows = []
-    saved = rt_features.disable_throttling()[1]     # the daemon does the same by default; same for both
+    saved = rt_host.disable_throttling()[1]     # the daemon does the same by default; same for both
     try:
         ct = cyclictest(a.seconds, period_us, cpu, 80)
     finally:
-        rt_features.restore_throttling(saved)
+        rt_host.restore_throttling(saved)
     if ct:
         hist, mx, over = ct
         p = pct_hist(hist)

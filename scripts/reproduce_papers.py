@@ -21,12 +21,13 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from hal.stage_names import DOF_NAMES                            # noqa: E402
 from maglevd.config.loader import apply_override, load, read_yaml  # noqa: E402
 from maglevd.tools.offline_sim import run_sim                    # noqa: E402
 from maglevd.tools.report import analyse                         # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DOFS = ("X", "theta", "Z", "phi", "psi")
+DOFS = DOF_NAMES
 PAPER000 = {  # Table II, "hereby developed system": settling s, overshoot (mm | mrad), resolution (mm | mrad)
     "settling": (0.11, 0.13, 0.13, 0.06, 0.12),
     "overshoot": (0.1, 0.33, 0.15, 0.19, 0.0),

@@ -11,21 +11,16 @@ State vector ``x`` (SI units, deviations from the nominal operating point, the
     15..19 sensor outputs h1..h5 after the 3.3 kHz front end (m), paper 001 eq. 13
 """
 
-# pose / DOF order used everywhere in maglevd: paper 000 §IV-A x1..x5
-X, THETA, Z, PHI, PSI = 0, 1, 2, 3, 4
-DOF_NAMES = ("X", "theta", "Z", "phi", "psi")
-N_DOF = 5
+# the names and order of the DOFs, coils and sensors (hal.stage_names)
+from hal.stage_names import (  # noqa: F401  (re-used by the physics through this module)
+    COIL_NAMES, DOF_NAMES, I1, I2, IA, IC, ID, N_COIL, N_DOF, N_SENSOR, PHI, PSI, THETA, X, Z,
+)
 
 VEL = 5            # offset of the pose rates
 CUR = 10           # offset of the coil currents
 SENS = 15          # offset of the sensor front-end states
 N_STATE = 20
 
-# coil channels, paper 000 §II-B
-I1, I2, IA, IC, ID = 0, 1, 2, 3, 4
-COIL_NAMES = ("I1", "I2", "IA", "IC", "ID")
-N_COIL = 5
-N_SENSOR = 5
 
 # magnets A, B, C, D (paper 000 eq. 2.22): body x, body y, stabilizer channel, levitator channel
 MAGNET_NAMES = ("A", "B", "C", "D")

@@ -7,7 +7,8 @@ import pytest
 
 from maglevd.config.loader import defaults
 from maglevd.rt.cycle import run_lockstep
-from maglevd.rt.wiring import make_card, make_loop
+from hal.backends import make_card
+from maglevd.rt.wiring import make_loop
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -10,7 +10,7 @@ from maglevd.config.loader import defaults
 from maglevd.tools.export import export_log
 from maglevd.log.reader import Log, LogError
 from maglevd.tools.plot import envelope, plot_log
-from sim_plant.layout import DOF_NAMES
+from hal.stage_names import DOF_NAMES
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -34,15 +34,14 @@ def sim_log(tmp_path_factory):
 @pytest.fixture(scope="module")
 def timing_log(tmp_path_factory):
     """A log with /maglev/timing, as the daemon writes one (lockstep rows with made-up timings)."""
-    from maglevd.log.sample_log import LoggedController, SampleLog
+    from maglevd.log.sample_log import SampleLog
     from tests.conftest import run_rows
     config = _config()
     rows, loop = run_rows(config, 3000)
     rows[:, loop.layout.timing.start:loop.layout.timing.start + 2] = np.random.default_rng(1).uniform(500.0, 30000.0, (3000, 2))   # ns
-    name = loop.controller.__name__.rsplit(".", 1)[-1]
     path = str(tmp_path_factory.mktemp("timing") / "daemon.mcap")
-    log = SampleLog(path, loop.layout, loop.card.channels, config["loop"]["rate_hz"], with_truth=True,
-                    controllers=[LoggedController(name, loop.controller.STATE)], with_timing=True)
+    log = SampleLog(path, loop.layout, loop.card.channels, config["loop"]["rate_hz"], card=loop.card,
+                    controllers=loop.logged, with_timing=True)
     log.add_config(yaml.safe_dump(config, sort_keys=False), {})
     log.submit(rows)
     log.close()

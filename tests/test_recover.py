@@ -9,11 +9,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import Writer
 
 from maglevd.config.loader import defaults
 from maglevd.log.reader import Log
 from maglevd.tools.offline_sim import run_sim
-from maglevd.log.recover import RecoverError, recover_log
+from maglevd.log.recover import RecoverError, _seq_decoder, recover_log
 
 from tests.conftest import maglevd
 
@@ -309,3 +310,40 @@ def test_existing_output_is_replaced(original, tmp_path):
     assert result["samples"] == 1500
     with Log(out) as log:
         assert len(log.columns(SAMPLE)["seq"]) == 1500
+
+
+def _sample_schema_and_messages(original):
+    with open(original.path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channel = summary.channels[original.sample_channel]
+        messages = [m for _, _, m in reader.iter_messages(topics=[SAMPLE], log_time_order=False)]
+    return summary.schemas[channel.schema_id], channel, messages
+
+
+def test_seq_is_read_by_the_protobuf_runtime(original):
+    schema, _, messages = _sample_schema_and_messages(original)
+    seq_of = _seq_decoder(schema)
+    logged = original.columns[SAMPLE]["seq"]
+    for i in (0, 1, 499, 500, 2777, len(messages) - 1):
+        assert seq_of(messages[i].data) == logged[i] == i
+    assert seq_of(b"\x0a\x05abc") is None                    # cut inside a length-delimited field
+    assert _seq_decoder(None) is None
+    json_schema = type(schema)(id=schema.id, name=schema.name, encoding="jsonschema", data=b"{}")
+    assert _seq_decoder(json_schema) is None
+
+
+def test_seq_gap_inside_a_chunk_is_counted(original, tmp_path):
+    schema, channel, messages = _sample_schema_and_messages(original)
+    src = tmp_path / "gap.mcap"
+    with open(src, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema(schema.name, schema.encoding, schema.data)
+        cid = w.register_channel(SAMPLE, channel.message_encoding, sid)
+        for m in messages[:100] + messages[103:200]:       # samples 100..102 missing, mid-chunk
+            w.add_message(cid, m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+    result = recover_log(src, tmp_path / "out.mcap")
+    assert result["chunks"] == 1 and result["complete"] is True
+    assert result["samples"] == 197 and result["last_seq"] == 199 and result["seq_gaps"] == 1

@@ -1,5 +1,7 @@
 """`maglevd watch`: rendering (pure) and the SUB loop against a real loopback PUB socket."""
+import argparse
 import io
+import os
 import re
 import threading
 import time
@@ -9,7 +11,8 @@ import pytest
 import zmq
 
 from maglevd.tools import watch
-from maglevd.tools.watch import COILS, DOFS, render, run_watch
+from maglevd.tools.watch import render, run_watch
+from hal.stage_names import COIL_NAMES as COILS, DOF_NAMES as DOFS
 
 ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
 
@@ -151,19 +154,23 @@ def test_duration_prints_one_line_per_redraw():
     assert all("\x1b" not in line for line in lines)
 
 
+HIDE_CURSOR, SHOW_CURSOR = "\x1b[?25l", "\x1b[?25h"
+
+
 class FakeTTY(io.StringIO):
     """A 'terminal' whose user presses Ctrl-C during the first redraw."""
 
-    def __init__(self):
+    def __init__(self, interrupt_at=2):
         super().__init__()
         self.writes = 0
+        self.interrupt_at = interrupt_at
 
     def isatty(self):
         return True
 
     def write(self, s):
         self.writes += 1
-        if self.writes == 2:                         # 1: hide cursor + clear, 2: first frame
+        if self.writes == self.interrupt_at:         # 1: hide cursor, 2: first frame
             raise KeyboardInterrupt
         return super().write(s)
 
@@ -173,9 +180,67 @@ def test_ctrl_c_returns_0_and_restores_the_cursor():
     rc = run_watch(unused_endpoint(), stream=out)
     assert rc == 0
     text = out.getvalue()
-    assert text.startswith(watch.HIDE_CURSOR)
-    assert watch.SHOW_CURSOR in text
-    assert text.rindex(watch.SHOW_CURSOR) > text.index(watch.HIDE_CURSOR)
+    assert text.startswith(HIDE_CURSOR)              # rich's Live hides the cursor ...
+    assert SHOW_CURSOR in text
+    assert text.rindex(SHOW_CURSOR) > text.index(HIDE_CURSOR)   # ... and shows it again on exit
+
+
+def test_q_quits_the_live_view():
+    read_fd, write_fd = os.pipe()
+    try:
+        out = FakeTTY(interrupt_at=0)
+        done = []
+        t = threading.Thread(target=lambda: done.append(run_watch(unused_endpoint(), stream=out, keys_fd=read_fd)))
+        t0 = time.monotonic()
+        t.start()
+        time.sleep(0.3)
+        assert t.is_alive()                          # runs until told to stop
+        os.write(write_fd, b"xq")
+        t.join(3)
+        assert not t.is_alive() and done == [0]
+        assert time.monotonic() - t0 < 2.0
+    finally:
+        os.close(read_fd)
+        os.close(write_fd)
+    text = ANSI.sub("", out.getvalue())
+    assert "maglevd watch" in text and "waiting for telemetry" in text
+    assert out.getvalue().rindex(SHOW_CURSOR) > out.getvalue().index(HIDE_CURSOR)
+
+
+def test_quit_key_reads_a_pipe_without_blocking():
+    read_fd, write_fd = os.pipe()
+    keys = watch.QuitKey(read_fd)                    # not a terminal: no cbreak, just reads
+    try:
+        assert not keys.pressed()                    # nothing typed: returns at once
+        os.write(write_fd, b"abc")
+        assert not keys.pressed()
+        os.write(write_fd, b"Q")
+        assert keys.pressed()
+        os.close(write_fd)
+        write_fd = None
+        assert not keys.pressed() and keys.eof       # end of input is not a quit
+    finally:
+        keys.close()
+        os.close(read_fd)
+        if write_fd is not None:
+            os.close(write_fd)
+
+
+def test_quit_key_restores_the_terminal():
+    pty = pytest.importorskip("pty")
+    termios = pytest.importorskip("termios")
+    master, slave = pty.openpty()
+    try:
+        before = termios.tcgetattr(slave)
+        keys = watch.QuitKey(slave)
+        assert not termios.tcgetattr(slave)[3] & termios.ICANON      # cbreak: keys without Enter
+        os.write(master, b"q")
+        assert keys.pressed()
+        keys.close()
+        assert termios.tcgetattr(slave) == before
+    finally:
+        os.close(master)
+        os.close(slave)
 
 
 def test_bad_endpoint_is_exit_2(capsys):
@@ -250,6 +315,40 @@ def test_render_tolerates_missing_fields(tty):
     snap = snapshot(sample={"seq": 1, "pose": {"X": float("nan")}}, status={"state": "fault"})
     text = ANSI.sub("", render(snap, 100, tty))
     assert ("FAULT" if tty else "state=fault") in text
+
+
+def test_clamp_v_comes_from_the_snapshot():
+    snap = snapshot(clamp_v=4.5)                     # IA at +4.5 V is at a 4.5 V clamp
+    assert "CLAMP=I2,IA,IC" in render(snap, 100, tty=False)
+    frame = ANSI.sub("", render(snap, 100, tty=True))
+    assert "±4.5 V clamp" in frame
+    assert "CLAMP+" in next(line for line in frame.splitlines() if line.startswith("IA"))
+    assert watch.WatchState("tcp://x", now=0.0, clamp_v=4.5).snapshot(now=0.0)["clamp_v"] == 4.5
+
+
+def test_options_are_defined_once():
+    parser = watch.add_arguments(argparse.ArgumentParser())
+    args = parser.parse_args(["--telemetry", "tcp://h:1", "--duration", "2", "--once", "--refresh", "4",
+                              "--timeout", "0.5"])
+    assert (args.telemetry, args.duration, args.once, args.refresh, args.timeout) == ("tcp://h:1", 2.0, True, 4.0, 0.5)
+    defaults = parser.parse_args([])
+    assert defaults.telemetry is None and defaults.refresh is None and defaults.timeout == 5.0
+    for bad in (["--refresh", "11"], ["--refresh", "0"], ["--duration", "-1"], ["--timeout", "nan"]):
+        with pytest.raises(SystemExit):
+            parser.parse_args(bad)
+
+
+def test_main_from_args_passes_the_options(monkeypatch):
+    seen = {}
+    monkeypatch.setattr(watch, "run_watch", lambda endpoint, **kw: seen.update(kw, endpoint=endpoint) or 0)
+    parser = watch.add_arguments(argparse.ArgumentParser())
+    assert watch.main_from_args(parser.parse_args(["--once", "--timeout", "1"]), "tcp://daemon:9", clamp_v=4.0) == 0
+    assert seen == {"endpoint": "tcp://daemon:9", "duration_s": None, "once": True, "timeout_s": 1.0,
+                    "refresh_hz": None, "clamp_v": 4.0}
+    watch.main_from_args(parser.parse_args(["--telemetry", "tcp://mine:1"]), "tcp://daemon:9")
+    assert seen["endpoint"] == "tcp://mine:1" and seen["clamp_v"] == 9.0
+    watch.main_from_args(parser.parse_args([]))
+    assert seen["endpoint"] == watch.DEFAULT_ENDPOINT
 
 
 def test_bar():

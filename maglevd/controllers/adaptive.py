@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from maglevd.controllers.adaptive_law import ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
+from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal
 
@@ -23,6 +23,17 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
                  gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
                  state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5])
+    finish_modal(coil_currents, gains, state, amp_volts)
+
+
+@njit(cache=True, nogil=True)
+def continue_command(old_state, coil_currents, gains, state, amp_volts):
+    """Bumpless switch: continue the old modal command through v_hat (u = ... - v_hat)."""
+    for d in range(5):
+        du = old_state[S_U + d] - state[S_U + d]
+        k = EST_LATERAL + 3 * d + 2 if d < 2 else EST_V + d - 2
+        state[S_EST + k] -= du
+        state[S_U + d] += du
     finish_modal(coil_currents, gains, state, amp_volts)
 
 

@@ -1,40 +1,6 @@
-"""Named fields of a controller's flat gain and state arrays.
-
-A kernel indexes its arrays with module-level integer constants taken from a
-layout (frozen into the compiled code); Python fills the gain array from the
-config by name, and the logger names the logged state fields by the same
-layout.  Every controller with current loops starts with the common fields.
-"""
-
-
-class ArrayLayout:
-    def __init__(self, fields):
-        self.fields = tuple(fields)            # (name, count)
-        self._offsets = {}
-        off = 0
-        for name, count in self.fields:
-            if name in self._offsets:
-                raise ValueError(f"duplicate field {name}")
-            self._offsets[name] = (off, count)
-            off += count
-        self.size = off
-
-    def offset(self, name):
-        return self._offsets[name][0]
-
-    def count(self, name):
-        return self._offsets[name][1]
-
-    def slice(self, name):
-        off, count = self._offsets[name]
-        return slice(off, off + count)
-
-    def extend(self, fields):
-        return ArrayLayout(self.fields + tuple(fields))
-
-    def names(self):
-        return [name for name, _ in self.fields]
-
+"""The fields every current-commanding controller's gains and state start with
+(maglevd.rt.array_layout.ArrayLayout); each controller extends them."""
+from maglevd.rt.array_layout import ArrayLayout
 
 # gains every current-commanding controller has (SI; modal units are paper 000's u)
 COMMON_GAINS = ArrayLayout([

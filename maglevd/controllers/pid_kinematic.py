@@ -31,6 +31,16 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     finish_modal(coil_currents, gains, state, amp_volts)
 
 
+@njit(cache=True, nogil=True)
+def continue_command(old_state, coil_currents, gains, state, amp_volts):
+    """Bumpless switch: continue the old modal command through the integrators."""
+    for d in range(5):
+        du = old_state[S_U + d] - state[S_U + d]
+        state[S_INTEGRATOR + d] += du
+        state[S_U + d] += du
+    finish_modal(coil_currents, gains, state, amp_volts)
+
+
 def fill_gains(config, gains):
     pid = config["controller"]["pid"]["kinematic"]
     for name in ("kp", "ki", "kd", "z_max"):

@@ -41,6 +41,18 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     finish_currents(coil_currents, gains, state, amp_volts)
 
 
+@njit(cache=True, nogil=True)
+def continue_command(old_state, coil_currents, gains, state, amp_volts):
+    """Bumpless switch: continue the old coil current commands through the integrators."""
+    for k in range(5):
+        di = old_state[S_I_CMD + k] - state[S_I_CMD + k]
+        for j in range(5):
+            if PAIRING[j] == k:
+                state[S_INTEGRATOR + j] += di
+        state[S_I_CMD + k] += di
+    finish_currents(coil_currents, gains, state, amp_volts)
+
+
 def fill_gains(config, gains):
     pid = config["controller"]["pid"]["naive"]
     for name in ("kp", "ki", "kd", "z_max"):

@@ -1,23 +1,26 @@
-"""Controller kernels by `controller.type` (and `controller.partition` for pid),
-and the gain and state arrays they run on."""
+"""The configured controller's kernel (controllers.table), and the gain and
+state arrays a controller runs on, filled from the validated config."""
 import math
 
 import numpy as np
 
-from maglevd.controllers import adaptive, pid_kinematic, pid_naive, zero_current
+from hal.stage_names import DOF_NAMES
 from maglevd.controllers.layout import COMMON_GAINS
-from sim_plant.layout import DOF_NAMES
+from maglevd.controllers.table import CONTROLLERS, index_of
+
+
+def controller_entry(config):
+    """The table row (controllers.table.Controller) the config selects."""
+    return CONTROLLERS[index_of(config["controller"])]
 
 
 def controller_module(config):
-    kind = config["controller"]["type"]
-    if kind == "none":
-        return zero_current
-    if kind == "adaptive":
-        return adaptive
-    if kind == "pid":
-        return pid_kinematic if config["controller"]["partition"] == "kinematic" else pid_naive
-    raise ValueError(f"controller.type: unknown controller {kind!r}")
+    return controller_entry(config).module
+
+
+def has_common_state(module):
+    """True when the module's gains and state start with the common fields (controllers.layout)."""
+    return module.GAINS.fields[:len(COMMON_GAINS.fields)] == COMMON_GAINS.fields
 
 
 def _fill_common(config, gains):
@@ -44,9 +47,7 @@ def _fill_common(config, gains):
 def make_arrays(config, module):
     """(gains, state) for the controller module, from the validated config."""
     gains = np.zeros(module.GAINS.size)
-    if module is zero_current:
-        gains[0] = 1.0 / config["loop"]["rate_hz"]
-    else:
+    if has_common_state(module):
         _fill_common(config, gains)
     module.fill_gains(config, gains)
     state = np.zeros(module.STATE.size)

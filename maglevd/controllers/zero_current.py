@@ -1,11 +1,10 @@
 """`controller.type: none` — all amplifier inputs at 0 V (open loop)."""
 from numba import njit
 
-from maglevd.controllers.layout import ArrayLayout
+from maglevd.rt.array_layout import ArrayLayout
 
 GAINS = ArrayLayout([("dt", 1)])
 STATE = ArrayLayout([("unused", 1)])
-LOGGED_STATE = False          # nothing worth a /maglev/controller channel
 
 
 @njit(cache=True, nogil=True)
@@ -15,4 +14,4 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
 
 
 def fill_gains(config, gains):
-    pass
+    gains[0] = 1.0 / config["loop"]["rate_hz"]

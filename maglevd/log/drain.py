@@ -12,9 +12,8 @@ import time
 
 import numpy as np
 
-from maglevd.rt.shared import CYCLES, STATE, STATE_NAMES
+from maglevd.rt.shared import CYCLES, FAULT, STATE, STATE_NAMES
 from maglevd.safety import faults
-from maglevd.safety.monitor import S_CHANNEL, S_LATCH, S_SAMPLE
 
 
 class LogDrain(threading.Thread):
@@ -92,15 +91,13 @@ class LogDrain(threading.Thread):
         state = int(self.status[STATE])
         if state != self._state:
             detail = {"state": STATE_NAMES[state]}
-            code = int(self.safety_state[S_LATCH])
+            fault = faults.describe(self.safety_state) if state == FAULT else None
             t = None
-            if state == 5 and code:             # FAULT: name the cause, at the sample that tripped
-                sample = int(self.safety_state[S_SAMPLE])
-                detail.update(cause=faults.NAMES[code], what=faults.WHAT.get(code, ""),
-                              channel=int(self.safety_state[S_CHANNEL]), sample=sample)
-                row = self.ring[sample % self.ring.shape[0]]
-                t = float(row[0]) if int(row[1]) == sample else None
-            self.event("fault" if state == 5 else "state", detail, t=t)
+            if fault:                           # name the cause, at the sample that tripped
+                detail.update(fault)
+                row = self.ring[fault["sample"] % self.ring.shape[0]]
+                t = float(row[0]) if int(row[1]) == fault["sample"] else None
+            self.event("fault" if state == FAULT else "state", detail, t=t)
             self._state = state
 
     def _maybe_rotate(self):

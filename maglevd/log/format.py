@@ -4,8 +4,10 @@
                 t (s), seq, adc[n_adc] codes, dac[n_dac] codes, measured pose
                 X theta Z phi psi (m, rad; deviations from the operating point),
                 measured coil currents i[5] (A)
-/sim/truth      protobuf maglevd.SimTruth (sim backend only), every sample:
-                true pose, its rates (X_dot ...), true coil currents i[5]
+<aux topic>     the card's own aux values, every sample, as the card declares
+                them (hal.card.aux_*); the sim card: /sim/truth, protobuf
+                maglevd.SimTruth: true pose, its rates (X_dot ...), true coil
+                currents i[5], card_watchdog_trips; other cards: none
 /maglev/controller/<type>  protobuf, the controller's state after each sample
                 (fields named by its STATE layout: reference, pose rates,
                 modal command u, current commands, integrators, estimates ...)
@@ -17,7 +19,8 @@ the derived plant parameters; the config is also attached as config.yaml.
 import numpy as np
 
 from maglevd.log.proto_layout import Field, FixedProtoMessage
-from sim_plant.layout import DOF_NAMES
+from maglevd.rt.array_layout import ArrayLayout
+from hal.stage_names import DOF_NAMES
 
 FORMAT_VERSION = "1"
 
@@ -41,13 +44,6 @@ def sample_message(n_adc, n_dac):
         Field("i", "double[]", 5)))
 
 
-TRUTH_MESSAGE = FixedProtoMessage("maglevd.SimTruth", (
-    Field("t", "double"),
-    *(Field(name, "double") for name in DOF_NAMES),
-    *(Field(name + "_dot", "double") for name in DOF_NAMES),
-    Field("i", "double[]", 5), Field("card_watchdog_trips", "double")))
-
-
 TIMING_MESSAGE = FixedProtoMessage("maglevd.Timing", (
     Field("t", "double"), Field("lateness_us", "double"), Field("exec_us", "double")))
 
@@ -68,14 +64,14 @@ def sample_columns(rows, layout):
     return cols
 
 
-def truth_columns(rows, layout):
-    """/sim/truth columns from the sim card's aux values (sim_plant.stage.truth)."""
-    aux = rows[:, layout.aux]
-    cols = {"t": rows[:, 0], "i": aux[:, 10:15], "card_watchdog_trips": aux[:, 15]}
-    for k, name in enumerate(DOF_NAMES):
-        cols[name] = aux[:, k]
-        cols[name + "_dot"] = aux[:, 5 + k]
-    return cols
+def aux_message(card):
+    """The message a card's aux values are logged as (hal.card: aux_message, aux_fields), t first."""
+    return fields_message(card.aux_message, card.aux_fields)
+
+
+def aux_columns(rows, layout, card):
+    """Columns of the card's aux values (the sim card's: sim_plant.stage.truth) from loop rows."""
+    return _block_columns(rows, rows[:, layout.aux], ArrayLayout(card.aux_fields))
 
 
 def log_time_ns(t):
@@ -87,21 +83,28 @@ def controller_topic(module_name):
     return "/maglev/controller/" + module_name
 
 
+def fields_message(full_name, fields):
+    """A fixed-layout message with t, then one double (or double[count]) per (name, count)."""
+    out = [Field("t", "double")]
+    for field, count in fields:
+        out.append(Field(field, "double") if count == 1 else Field(field, "double[]", count))
+    return FixedProtoMessage(full_name, tuple(out))
+
+
 def controller_message(module_name, state_layout):
     """A message with one field per state field, t first."""
     words = module_name.split("_")
-    name = "maglevd." + "".join(w.capitalize() for w in words) + "State"
-    fields = [Field("t", "double")]
-    for field, count in state_layout.fields:
-        fields.append(Field(field, "double") if count == 1 else Field(field, "double[]", count))
-    return FixedProtoMessage(name, tuple(fields))
+    return fields_message("maglevd." + "".join(w.capitalize() for w in words) + "State", state_layout.fields)
+
+
+def _block_columns(rows, block, fields):
+    cols = {"t": rows[:, 0]}
+    for field, count in fields.fields:
+        sl = fields.slice(field)
+        cols[field] = block[:, sl.start] if count == 1 else block[:, sl]
+    return cols
 
 
 def controller_columns(rows, layout, state_layout, offset=0):
     """Columns of a controller whose state starts at `offset` within the row's ctrl block."""
-    ctrl = rows[:, layout.ctrl][:, offset:offset + state_layout.size]
-    cols = {"t": rows[:, 0]}
-    for field, count in state_layout.fields:
-        sl = state_layout.slice(field)
-        cols[field] = ctrl[:, sl.start] if count == 1 else ctrl[:, sl]
-    return cols
+    return _block_columns(rows, rows[:, layout.ctrl][:, offset:offset + state_layout.size], state_layout)

@@ -14,10 +14,9 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from maglevd.config.loader import read_yaml
-from maglevd.controllers.registry import controller_module
-from maglevd.log.format import (
-    TIMING_MESSAGE, TRUTH_MESSAGE, controller_message, controller_topic, sample_message,
-)
+from hal.backends import card_class
+from maglevd.controllers.registry import controller_entry
+from maglevd.log.format import TIMING_MESSAGE, aux_message, controller_message, controller_topic, sample_message
 
 
 class LogError(ValueError):
@@ -44,13 +43,15 @@ class Log:
         self.format_version = metadata["maglevd.config"].get("format_version")
         self.derived = metadata.get("maglevd.derived", {})
         self.topics = {c.topic: c for c in self.summary.channels.values()}
-        module = controller_module(self.config)
-        name = module.__name__.rsplit(".", 1)[-1]
+        entry = controller_entry(self.config)
         hal = self.config["hal"]
         self.messages = {"/maglev/sample": sample_message(len(hal["adc_names"]), len(hal["dac_names"])),
-                         "/sim/truth": TRUTH_MESSAGE, "/maglev/timing": TIMING_MESSAGE,
-                         controller_topic(name): controller_message(name, module.STATE)}
-        self.controller_topic = controller_topic(name)
+                         "/maglev/timing": TIMING_MESSAGE,
+                         controller_topic(entry.name): controller_message(entry.name, entry.module.STATE)}
+        card = card_class(hal["backend"])
+        if card.aux_topic:
+            self.messages[card.aux_topic] = aux_message(card)
+        self.controller_topic = controller_topic(entry.name)
 
     def close(self):
         self._f.close()

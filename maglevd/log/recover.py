@@ -36,6 +36,8 @@ import sys
 import tempfile
 import zlib
 
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import DecodeError
 from mcap.exceptions import EndOfFile, McapError
 from mcap.records import (
     Attachment, Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema,
@@ -333,71 +335,35 @@ def _describe(at, e):
 
 
 def _seq_decoder(schema):
-    """payload -> value of the `seq` field of a protobuf sample message (None if absent)."""
+    """payload -> `seq` of a protobuf sample message, read with the protobuf runtime.
+
+    None instead of a decoder if the schema is not protobuf or defines no integer `seq`;
+    the decoder gives None for a payload that does not parse (or lacks `seq`, if the
+    field has presence; a proto3 `seq` that is not on the wire reads as 0).
+    """
     if schema is None or schema.encoding != "protobuf":
         return None
-    from google.protobuf import descriptor_pb2
     try:
-        fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
-    except Exception:
+        pool = descriptor_pool.DescriptorPool()
+        for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+            pool.Add(file)          # dependencies come first in a FileDescriptorSet
+        message = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))()
+    except Exception:               # not a FileDescriptorSet, or it does not define schema.name
         return None
-    number = None
-    for file in fds.file:
-        for msg in file.message_type:
-            full = f"{file.package}.{msg.name}" if file.package else msg.name
-            if full == schema.name:
-                number = next((fd.number for fd in msg.field if fd.name == "seq"), None)
-    if number is None:
+    field = message.DESCRIPTOR.fields_by_name.get("seq")
+    if field is None or type(message.seq) is not int:    # repeated, float, string, message, ...
         return None
-    fixed_key = bytes([(number << 3) | 1]) if number < 16 else None
 
     def seq_of(data):
-        pos, n = 0, len(data)
         try:
-            while pos < n:
-                key, pos = _varint(data, pos)
-                field, wire = key >> 3, key & 7
-                if field == number:
-                    if wire == 1:
-                        return int.from_bytes(data[pos:pos + 8], "little")
-                    if wire == 0:
-                        return _varint(data, pos)[0]
-                    if wire == 5:
-                        return int.from_bytes(data[pos:pos + 4], "little")
-                    return None
-                if wire == 0:
-                    pos = _varint(data, pos)[1]
-                elif wire == 1:
-                    pos += 8
-                elif wire == 2:
-                    length, pos = _varint(data, pos)
-                    pos += length
-                elif wire == 5:
-                    pos += 4
-                else:
-                    return None
-        except IndexError:
+            message.ParseFromString(data)
+        except DecodeError:
             return None
-        return None
+        if field.has_presence and not message.HasField("seq"):
+            return None
+        return message.seq
 
-    # maglevd.Sample: `t` (9 bytes) then `seq` as fixed64 -- decode that without the walk
-    def seq_fast(data):
-        if data[9:10] == fixed_key and data[0:1] == b"\x09":
-            return int.from_bytes(data[10:18], "little")
-        return seq_of(data)
-
-    return seq_fast if fixed_key is not None and number == 2 else seq_of
-
-
-def _varint(data, pos):
-    value = shift = 0
-    while True:
-        b = data[pos]
-        pos += 1
-        value |= (b & 0x7F) << shift
-        if b < 0x80:
-            return value, pos
-        shift += 7
+    return seq_of
 
 
 def main(argv=None):

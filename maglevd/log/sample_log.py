@@ -17,8 +17,8 @@ import numpy as np
 
 from maglevd import __version__
 from maglevd.log.format import (
-    EVENT_SCHEMA, FORMAT_VERSION, TIMING_MESSAGE, TRUTH_MESSAGE, controller_columns, controller_message,
-    controller_topic, log_time_ns, sample_columns, sample_message, timing_columns, truth_columns,
+    EVENT_SCHEMA, FORMAT_VERSION, TIMING_MESSAGE, aux_columns, aux_message, controller_columns, controller_message,
+    controller_topic, log_time_ns, sample_columns, sample_message, timing_columns,
 )
 from maglevd.log.mcap_writer import McapLogWriter
 
@@ -32,17 +32,19 @@ class LoggedController:
 
 
 class SampleLog:
-    def __init__(self, path, layout, channels, rate_hz, with_truth, controllers=(), active_col=None,
+    def __init__(self, path, layout, channels, rate_hz, card=None, controllers=(), active_col=None,
                  with_timing=False, compression="zstd", queue_blocks=4):
-        """active_col: index within the row's ctrl block of the active controller, or None
-        when there is only one controller."""
+        """card: the card (or its class) whose aux values are logged on its aux topic
+        (hal.card), or None; active_col: index within the row's ctrl block of the
+        active controller, or None when there is only one controller."""
         self.layout = layout
         self.rate_hz = rate_hz
         self.path = str(path)
         self.writer = McapLogWriter(path, compression=compression, library=f"maglevd {__version__}",
                                     profile="maglevd")
         self.ch_sample = self.writer.register_proto("/maglev/sample", sample_message(channels.n_adc, channels.n_dac))
-        self.ch_truth = self.writer.register_proto("/sim/truth", TRUTH_MESSAGE) if with_truth else None
+        self.card = card if card is not None and card.aux_topic else None
+        self.ch_aux = self.writer.register_proto(card.aux_topic, aux_message(card)) if self.card else None
         self.ch_timing = self.writer.register_proto("/maglev/timing", TIMING_MESSAGE) if with_timing else None
         self.controllers = [(c, self.writer.register_proto(controller_topic(c.name),
                                                            controller_message(c.name, c.state_layout)))
@@ -100,8 +102,8 @@ class SampleLog:
 
     def _write(self, rows):
         cols = {self.ch_sample: sample_columns(rows, self.layout)}
-        if self.ch_truth is not None:
-            cols[self.ch_truth] = truth_columns(rows, self.layout)
+        if self.ch_aux is not None:
+            cols[self.ch_aux] = aux_columns(rows, self.layout, self.card)
         if self.ch_timing is not None:
             cols[self.ch_timing] = timing_columns(rows, self.layout)
         active = None if self.active_col is None else int(rows[0, self.layout.ctrl.start + self.active_col])

@@ -14,7 +14,7 @@ import msgpack
 import zmq
 
 from maglevd.controllers.layout import COMMON_STATE
-from sim_plant.layout import COIL_NAMES, DOF_NAMES
+from hal.stage_names import COIL_NAMES, DOF_NAMES
 
 S_REF, S_I_CMD = COMMON_STATE.offset("ref"), COMMON_STATE.offset("i_cmd")
 

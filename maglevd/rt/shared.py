@@ -16,25 +16,39 @@ Written by one side, read by the other, never locked:
 """
 import numpy as np
 
+from maglevd.rt.array_layout import ArrayLayout
+
 # lifecycle states (status[STATE]); names as status and /maglev/event show them
 IDLE, ARMED, RUNNING, STOPPING, STOPPED, FAULT = range(6)
 STATE_NAMES = ("idle", "armed", "running", "stopping", "stopped", "fault")
 
-# status fields
-STATE, CYCLES, OVERRUNS, CONSECUTIVE, SKIPPED, LATE_MAX, EXEC_MAX = range(7)
-APPLIED, APPLIED_SAMPLE, FAULT_CODE, STOP_REQUEST, T0_NS, LAST_WAKE_NS, RESET_REFUSED = range(7, 14)
-N_STATUS = 14
+STATUS = ArrayLayout([
+    ("state", 1),               # lifecycle state, above
+    ("cycles", 1),              # rows written; publishes each row
+    ("overruns", 1), ("consecutive", 1), ("skipped", 1),
+    ("late_max", 1), ("exec_max", 1),                    # ns
+    ("applied", 1),             # seq of the last mailbox command applied
+    ("applied_sample", 1),      # the sample it was applied before
+    ("fault_code", 1),
+    ("stop_request", 1),        # the one field Python writes
+    ("t0_ns", 1), ("last_wake_ns", 1),                   # CLOCK_MONOTONIC
+    ("reset_refused", 1),       # 1 when the last reset found the cause still present
+])
+(STATE, CYCLES, OVERRUNS, CONSECUTIVE, SKIPPED, LATE_MAX, EXEC_MAX, APPLIED, APPLIED_SAMPLE, FAULT_CODE,
+ STOP_REQUEST, T0_NS, LAST_WAKE_NS, RESET_REFUSED) = STATUS.offsets(*STATUS.names())
+N_STATUS = STATUS.size
 
 # fault codes and names: maglevd.safety.faults
 
-# mailbox fields
-MB_SEQ, MB_KIND, MB_INDEX, MB_LEN = range(4)
-MB_DATA = 4
+MAILBOX = ArrayLayout([("seq", 1), ("kind", 1), ("index", 1), ("len", 1)])     # then len values of data
+MB_SEQ, MB_KIND, MB_INDEX, MB_LEN = MAILBOX.offsets(*MAILBOX.names())
+MB_DATA = MAILBOX.size
 CMD_GAINS, CMD_SWITCH, CMD_RESET = 1, 2, 3
 
-# params
-P_PERIOD_NS, P_SPIN_NS, P_POLICY, P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES = range(6)
-N_PARAMS = 6
+PARAMS = ArrayLayout([("period_ns", 1), ("spin_ns", 1), ("policy", 1), ("fault_after", 1), ("grace", 1),
+                      ("max_cycles", 1)])
+P_PERIOD_NS, P_SPIN_NS, P_POLICY, P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES = PARAMS.offsets(*PARAMS.names())
+N_PARAMS = PARAMS.size
 POLICY_SKIP, POLICY_CATCH_UP = 0, 1
 
 N_BINS = 2000          # 1 us bins; the last one collects everything beyond

@@ -1,4 +1,4 @@
-"""Fault codes, as status and /maglev/event name them."""
+"""Fault codes, as status and /maglev/event name them, and their one description."""
 NONE, OVERRUNS, SENSOR_RANGE, SENSOR_STUCK, SENSOR_JUMP, NON_FINITE, COIL_MISMATCH, TRAVEL = range(8)
 NAMES = ("", "overruns", "sensor_range", "sensor_stuck", "sensor_jump", "non_finite", "coil_mismatch", "travel")
 WHAT = {
@@ -10,3 +10,15 @@ WHAT = {
     COIL_MISMATCH: "a coil's current monitor disagrees with its command (open coil, amplifier fault)",
     TRAVEL: "the pose is beyond the travel limits",
 }
+
+
+def describe(safety_state):
+    """The latched fault of a safety monitor's state (maglevd.safety.monitor) as
+    status, the logger and `maglevd sim` report it: {cause, what, channel,
+    sample}, or None when nothing is latched."""
+    from maglevd.safety.monitor import S_CHANNEL, S_LATCH, S_SAMPLE
+    code = int(safety_state[S_LATCH])
+    if code == NONE:
+        return None
+    return {"cause": NAMES[code], "what": WHAT.get(code, ""), "channel": int(safety_state[S_CHANNEL]),
+            "sample": int(safety_state[S_SAMPLE])}

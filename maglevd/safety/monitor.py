@@ -7,31 +7,42 @@ safe state imposed on the outputs until a reset that finds the cause gone.
 import numpy as np
 from numba import njit
 
+from hal.stage_names import DOF_NAMES
+from maglevd.rt.array_layout import ArrayLayout
 from maglevd.safety import checks, faults
 
 SAFE_CODE = 0           # the DAC code of 0 V: every amplifier input off
 
-# limits
-L_ENABLED, L_V_MIN, L_V_MAX, L_RANGE_N, L_STUCK_N, L_JUMP, L_JUMP_N, L_TRAVEL_N = range(8)
-L_TRAVEL = 8            # 5
-L_COIL_R = 13           # 5
-L_COIL_L = 18           # 5
-L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N, L_REARM = range(23, 30)
-N_LIMITS = 30
-# state
-S_LATCH, S_CHANNEL, S_SAMPLE, S_STARTED = range(4)
-S_RANGE = 4             # 5 counters
-S_STUCK = 9             # 5 counters
-S_LAST_CODE = 14        # 5
-S_JUMP = 19             # 5 counters
-S_LAST_GAP = 24         # 5
-S_TRAVEL = 29           # 5 counters
-S_COIL = 34             # 5 counters
-S_MODEL = 39            # 5 model currents
-S_T_PREV = 44           # time of the previous sample (s)
-S_VOLTS_PREV = 45       # 5 amplifier inputs written at the previous sample (V)
-S_HOLDOFF = 50          # samples left in which range and travel are not checked (lift-off after a reset)
-N_STATE = 51
+LIMITS = ArrayLayout([
+    ("enabled", 1), ("v_min", 1), ("v_max", 1), ("range_n", 1), ("stuck_n", 1), ("jump", 1), ("jump_n", 1),
+    ("travel_n", 1),
+    ("travel", 5),              # pose limits (m, rad)
+    ("coil_r", 5),              # the coil model (ohm, H) the residual check runs
+    ("coil_l", 5),
+    ("k_a", 1), ("clamp", 1), ("dt", 1), ("coil_a", 1), ("coil_frac", 1), ("coil_n", 1),
+    ("rearm", 1),               # samples of lift-off hold-off after a reset
+])
+(L_ENABLED, L_V_MIN, L_V_MAX, L_RANGE_N, L_STUCK_N, L_JUMP, L_JUMP_N, L_TRAVEL_N, L_TRAVEL, L_COIL_R, L_COIL_L,
+ L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N, L_REARM) = LIMITS.offsets(*LIMITS.names())
+N_LIMITS = LIMITS.size
+
+STATE = ArrayLayout([
+    ("latch", 1), ("channel", 1), ("sample", 1), ("started", 1),
+    ("range", 5),               # debounce counters per gap sensor
+    ("stuck", 5),
+    ("last_code", 5),           # the previous sample's ADC codes
+    ("jump", 5),
+    ("last_gap", 5),            # the previous sample's gaps (m)
+    ("travel", 5),              # debounce counters per DOF
+    ("coil", 5),                # debounce counters per coil
+    ("model", 5),               # model currents of the RL check (A)
+    ("t_prev", 1),              # time of the previous sample (s)
+    ("volts_prev", 5),          # amplifier inputs written at the previous sample (V)
+    ("holdoff", 1),             # samples left in which range and travel are not checked (lift-off after a reset)
+])
+(S_LATCH, S_CHANNEL, S_SAMPLE, S_STARTED, S_RANGE, S_STUCK, S_LAST_CODE, S_JUMP, S_LAST_GAP, S_TRAVEL, S_COIL,
+ S_MODEL, S_T_PREV, S_VOLTS_PREV, S_HOLDOFF) = STATE.offsets(*STATE.names())
+N_STATE = STATE.size
 
 
 def build_limits(config):
@@ -44,7 +55,7 @@ def build_limits(config):
     lim[L_RANGE_N] = sf["range_samples"]
     lim[L_STUCK_N] = max(1, round(sf["stuck_ms"] * 1e-3 * rate))
     lim[L_JUMP], lim[L_JUMP_N] = sf["jump_m"], sf["jump_samples"]
-    lim[L_TRAVEL:L_TRAVEL + 5] = [sf["travel"][k] for k in ("X", "theta", "Z", "phi", "psi")]
+    lim[L_TRAVEL:L_TRAVEL + 5] = [sf["travel"][k] for k in DOF_NAMES]
     lim[L_TRAVEL_N] = sf["travel_samples"]
     lim[L_COIL_R:L_COIL_R + 5] = cl["coil_resistance"]
     lim[L_COIL_L:L_COIL_L + 5] = cl["coil_inductance"]
@@ -152,8 +163,9 @@ def try_reset(state, holdoff_samples):
     state[S_LATCH] = 0.0
     state[S_CHANNEL] = -1.0
     state[S_HOLDOFF] = holdoff_samples
-    for i in range(S_RANGE, S_LAST_CODE):
-        state[i] = 0.0
-    for i in range(S_TRAVEL, S_MODEL):
-        state[i] = 0.0
+    for k in range(5):                          # every debounce counter but jump's
+        state[S_RANGE + k] = 0.0
+        state[S_STUCK + k] = 0.0
+        state[S_TRAVEL + k] = 0.0
+        state[S_COIL + k] = 0.0
     return True

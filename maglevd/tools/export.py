@@ -24,7 +24,7 @@ import numpy as np
 from maglevd.log.format import TIMING_MESSAGE
 from maglevd.log.reader import Log, LogError
 from maglevd.tools.output_path import check_output_path
-from sim_plant.layout import DOF_NAMES
+from hal.stage_names import DOF_NAMES
 
 FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 50_000

@@ -13,12 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
+from hal.backends import make_card
+from maglevd.log.sample_log import SampleLog
 from maglevd.rt.cycle import run_lockstep
-from maglevd.rt.wiring import make_card, make_loop
-from maglevd.tools.progress import Progress
+from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.safety.monitor import S_CHANNEL, S_SAMPLE
-from maglevd.log.sample_log import LoggedController, SampleLog
+from maglevd.tools.progress import Progress
 
 
 @dataclass
@@ -34,18 +34,15 @@ def _derived_metadata(derived):
     return {name: f"{value:.9g} {unit}  ({how})" for name, (value, unit, how) in derived.items()}
 
 
-def _log_fault(log, loop, rows):
-    """A `fault` event when the safety monitor latched within this block."""
+def _log_fault(log, loop, rows, logged):
+    """A `fault` event when the safety monitor latched within this block; returns
+    whether a fault has been logged."""
     col = rows[:, loop.layout.fault]
-    if col[-1] == 0 or (col[0] != 0 and getattr(loop, "_fault_logged", False)):
-        return
+    if col[-1] == 0 or (col[0] != 0 and logged):
+        return logged
     k = int(np.argmax(col != 0))
-    code = int(col[k])
-    state = loop.safety[1]
-    log.event(float(rows[k, 0]), "fault", json.dumps({
-        "cause": faults.NAMES[code], "what": faults.WHAT.get(code, ""), "channel": int(state[S_CHANNEL]),
-        "sample": int(state[S_SAMPLE])}))
-    loop._fault_logged = True
+    log.event(float(rows[k, 0]), "fault", json.dumps(faults.describe(loop.safety[1])))
+    return True
 
 
 def run_sim(config, duration_s, out_path, progress=True):
@@ -57,12 +54,9 @@ def run_sim(config, duration_s, out_path, progress=True):
     card.open()
     loop = make_loop(config, card)
     read_adc, write_dac, control = loop.kernels
-    module = loop.controller
-    logged = [LoggedController(module.__name__.rsplit(".", 1)[-1], module.STATE)] \
-        if getattr(module, "LOGGED_STATE", True) else []
-    log = SampleLog(out_path, loop.layout, card.channels, rate, with_truth=True, controllers=logged,
+    log = SampleLog(out_path, loop.layout, card.channels, rate, card=card, controllers=loop.logged,
                     compression=config["log"]["compression"])
-    done, interrupted = 0, False
+    done, interrupted, fault_logged = 0, False, False
     bar = Progress(duration_s) if progress else None
     t_wall = time.perf_counter()
     try:
@@ -78,7 +72,7 @@ def run_sim(config, duration_s, out_path, progress=True):
                 rows = np.empty((n, loop.layout.width))
                 run_lockstep(read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, done,
                              rows)
-                _log_fault(log, loop, rows)
+                fault_logged = _log_fault(log, loop, rows, fault_logged)
                 log.submit(rows)
                 done += n
                 if bar:

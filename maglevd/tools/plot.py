@@ -24,7 +24,7 @@ from maglevd.tools.export import atomic_output, timing_columns
 from maglevd.tools.output_path import check_output_path
 from maglevd.log.reader import Log, LogError
 from maglevd.tools.report import analyse
-from sim_plant.layout import COIL_NAMES, DOF_NAMES
+from hal.stage_names import COIL_NAMES, DOF_NAMES
 
 MAX_POINTS = 5000                   # per drawn line
 ANGLES = ("theta", "phi", "psi")

@@ -1,32 +1,66 @@
-"""A one-line progress bar on a terminal (stderr); silent otherwise."""
+"""A progress bar for simulated time on a terminal (stderr), drawn by ``rich``; silent otherwise.
+
+Shows: label, bar, percentage, simulated seconds done/total, speed in x real time, elapsed and ETA.
+"""
 import sys
 import time
 
+from rich.console import Console
+from rich.progress import BarColumn, TaskProgressColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import Progress as _RichProgress
+
+REDRAW_S = 0.1          # update() redraws at most this often unless forced
+
 
 class Progress:
-    def __init__(self, total_s, label="sim", stream=sys.stderr):
+    """Progress of `total_s` simulated seconds: update(done_s) as it goes, close(done_s) at the end.
+
+    Draws only when `stream` (default stderr) is a terminal and there is something to do
+    (total_s > 0); otherwise every method is a no-op.
+    """
+
+    def __init__(self, total_s, label="sim", stream=None):
         self.total_s = total_s
         self.label = label
-        self.stream = stream
-        self.enabled = stream.isatty()
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = _isatty(self.stream) and total_s > 0
         self.t0 = time.perf_counter()
         self._last = 0.0
+        self._bar = None
+        if self.enabled:
+            self._bar = _RichProgress(
+                TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
+                TextColumn("{task.completed:.2f}/{task.total:.2f} s"),
+                TextColumn("{task.fields[speed]:.1f}x real time"),
+                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                console=Console(file=self.stream, highlight=False),
+                auto_refresh=False,                            # no drawing thread: redrawn from update()
+                redirect_stdout=False, redirect_stderr=False)  # stdout stays where the user sent it
+            self._task = self._bar.add_task(label, total=total_s, speed=0.0)
+            self._bar.start()
 
     def update(self, done_s, force=False):
+        """Show `done_s` simulated seconds done (redrawn at most every REDRAW_S unless `force`)."""
         if not self.enabled:
             return
         now = time.perf_counter()
-        if not force and now - self._last < 0.1:
+        if not force and now - self._last < REDRAW_S:
             return
         self._last = now
-        frac = min(1.0, done_s / self.total_s) if self.total_s > 0 else 1.0
         wall = now - self.t0
-        speed = done_s / wall if wall > 0 else 0.0
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        self.stream.write(f"\r{self.label} [{bar}] {100 * frac:5.1f}%  {done_s:.2f}/{self.total_s:.2f} s  {speed:6.1f}x real time")
-        self.stream.flush()
+        self._bar.update(self._task, completed=min(done_s, self.total_s), speed=done_s / wall if wall > 0 else 0.0)
+        self._bar.refresh()
 
     def close(self, done_s):
+        """Draw the final state and leave the bar on its own line."""
         if self.enabled:
             self.update(done_s, force=True)
-            self.stream.write("\n")
+            self._bar.stop()
+            self.enabled = False
+
+
+def _isatty(stream):
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False

@@ -12,6 +12,7 @@ import numpy as np
 import zmq
 
 from maglevd.controllers.layout import COMMON_STATE
+from hal.stage_names import DOF_NAMES
 from maglevd.log.reader import Log
 from maglevd.tools.progress import Progress
 from maglevd.net.telemetry import sample_payload
@@ -34,7 +35,7 @@ def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait
     endpoint = endpoint or config["telemetry"]["endpoint"]
     step = max(1, int(round(log_rate / (rate_hz or config["telemetry"]["rate_hz"]))))
     lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
-    pose = np.stack([s[k] for k in ("X", "theta", "Z", "phi", "psi")], axis=1)
+    pose = np.stack([s[k] for k in DOF_NAMES], axis=1)
     zeros = np.zeros((n, 5))
     ref = ctrl["ref"] if ctrl is not None and "ref" in ctrl and len(ctrl["ref"]) == n else zeros
     i_cmd = ctrl["i_cmd"] if ctrl is not None and "i_cmd" in ctrl and len(ctrl["i_cmd"]) == n else zeros

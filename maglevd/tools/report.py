@@ -7,7 +7,7 @@ import numpy as np
 
 from maglevd.tools import metrics
 from maglevd.log.reader import Log
-from sim_plant.layout import COIL_NAMES, DOF_NAMES
+from hal.stage_names import COIL_NAMES, DOF_NAMES
 
 ANGLES = ("theta", "phi", "psi")
 

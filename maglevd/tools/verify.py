@@ -15,15 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hal.channels import ChannelMap
 from maglevd.config.loader import apply_override
 from maglevd.controllers import bank
-from maglevd.controllers.registry import controller_module, make_arrays
-from maglevd.rt.cycle import recompute_dac
-from maglevd.rt.kinematics import geometry
+from maglevd.controllers.table import NAMES
 from maglevd.log.reader import Log, LogError
+from maglevd.rt.cycle import recompute_dac
+from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.safety.monitor import L_REARM, build_limits, latch, new_state, try_reset
+from maglevd.safety.monitor import L_REARM, latch, try_reset
 
 
 @dataclass
@@ -71,20 +70,11 @@ def verify_log(path):
                                          "(the controller's state cannot be followed across the gap)")
     start = next((json.loads(e["detail"]) for e in events if e.get("kind") == "start"), {})
     realtime = start.get("mode") == "realtime"
-    if realtime:
-        gains, state = bank.make_bank_arrays(config)
-        control = bank.step
-    else:
-        if changes:
-            return VerifyResult(False, 0, n, "a lockstep log with gain changes is not something maglevd writes")
-        module = controller_module(config)
-        gains, state = make_arrays(config, module)
-        control = module.step
-    ch = ChannelMap.from_config(config["hal"])
-    io = (ch.converter(), ch.adc_zero_v, ch.adc_scale, geometry(config["kinematics"]))
-    buf = (np.zeros(ch.n_adc, np.int32), np.zeros(ch.n_adc), np.zeros(5), np.zeros(ch.n_dac),
-           np.zeros(ch.n_dac, np.int32), np.zeros(1))
-    safety = (build_limits(config), new_state())
+    if changes and not realtime:
+        return VerifyResult(False, 0, n, "a lockstep log with gain changes is not something maglevd writes")
+    loop = make_loop(config, card=None, live_switch=realtime)     # the daemon runs the bank, sim one controller
+    control, io, buf, safety = loop.control, loop.io, loop.buf, loop.safety
+    gains, state = loop.ctrl
     adc = np.ascontiguousarray(samples["adc"], dtype=np.int32)
     t = np.ascontiguousarray(samples["t"], dtype=np.float64)
     logged = samples["dac"].astype(np.int32)
@@ -121,7 +111,7 @@ def verify_log(path):
                 new, _ = bank.make_bank_arrays(live_config, active=int(gains[bank.ACTIVE]))
                 gains[2:] = new[2:]
             else:
-                index = bank.NAMES.index(detail["controller"])
+                index = NAMES.index(detail["controller"])
                 if index != int(gains[bank.ACTIVE]):
                     gains[bank.PENDING] = gains[bank.ACTIVE] + 1.0
                     gains[bank.ACTIVE] = index

@@ -7,30 +7,37 @@ Connects a SUB socket to the telemetry endpoint (default ``tcp://127.0.0.1:9872`
 - ``maglev/sample`` (decimated, ~1 kHz): pose, ref, error, coil currents/commands, DAC volts, timing;
 - ``maglev/status`` (2 Hz): state, controller, loop rate, counters and lateness/exec percentiles.
 
-On a terminal the view is redrawn in place (plain ANSI escapes, no curses) at <= 10 Hz; when the
-output is not a terminal one plain-text snapshot line is printed per redraw (1 Hz by default).
-The rendering is the pure function :func:`render`, so it can be tested without sockets.
+On a terminal the view is redrawn in place with ``rich`` (:class:`rich.live.Live`) at <= 10 Hz and
+``q`` quits; when the output is not a terminal one plain-text snapshot line is printed per redraw
+(1 Hz by default). The frame is built by the pure functions :func:`frame` / :func:`render`, so it
+can be tested without sockets. The options are defined once, in :func:`add_arguments`.
 """
 import argparse
 import collections
+import io
 import math
 import os
-import re
-import shutil
+import select
 import sys
 import time
+
+from rich.console import Console, Group
+from rich.live import Live
+from rich.segment import Segment
+from rich.table import Table
+from rich.text import Text
+
+from hal.stage_names import COIL_NAMES, DOF_NAMES
 
 DEFAULT_ENDPOINT = "tcp://127.0.0.1:9872"
 TOPIC_PREFIX = b"maglev/"
 TOPIC_SAMPLE = b"maglev/sample"
 TOPIC_STATUS = b"maglev/status"
 
-DOFS = ("X", "theta", "Z", "phi", "psi")
 LINEAR_DOFS = frozenset(("X", "Z"))
-COILS = ("I1", "I2", "IA", "IC", "ID")
 
-DAC_CLAMP_V = 9.0
-CLAMP_FRACTION = 0.999            # |V| >= 0.999 * 9 V counts as "at the clamp"
+DEFAULT_CLAMP_V = 9.0             # the DAC clamp when the caller does not pass controller.current_loop.clamp_v
+CLAMP_FRACTION = 0.999            # |V| >= 0.999 * clamp counts as "at the clamp"
 ERROR_FULL_SCALE_UM = 10.0        # error bar full scale, linear DOFs (µm)
 ERROR_FULL_SCALE_URAD = 100.0     # error bar full scale, angular DOFs (µrad)
 
@@ -39,31 +46,14 @@ ONCE_TIMEOUT_S = 5.0              # once=True gives up after this long
 MAX_REFRESH_HZ = 10.0
 RATE_WINDOW_S = 1.0               # samples/s measured over this sliding window
 MAX_DRAIN_PER_TICK = 20000        # messages handled between two redraw checks
+MIN_LAYOUT_WIDTH = 64             # narrower terminals see the frame laid out this wide, cut on the right
 
 EXIT_OK = 0
 EXIT_NO_TELEMETRY = 1
 EXIT_BAD_INPUT = 2
 
-# ANSI escapes (only ever written to a terminal)
-CSI = "\x1b["
-HIDE_CURSOR = CSI + "?25l"
-SHOW_CURSOR = CSI + "?25h"
-CLEAR_SCREEN = CSI + "2J"
-HOME = CSI + "H"
-CLEAR_EOL = CSI + "K"
-CLEAR_BELOW = CSI + "J"
-RESET = CSI + "0m"
-BOLD = CSI + "1m"
-DIM = CSI + "2m"
-RED = CSI + "31m"
-GREEN = CSI + "32m"
-YELLOW = CSI + "33m"
-CYAN = CSI + "36m"
-INVERSE = CSI + "7m"
-_ANSI_RE = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
-
-_STATE_COLOUR = {"running": GREEN, "armed": CYAN, "idle": CYAN, "stopping": YELLOW, "stopped": YELLOW,
-                 "fault": RED + BOLD}
+STATE_STYLE = {"running": "green", "armed": "cyan", "idle": "cyan", "stopping": "yellow", "stopped": "yellow",
+               "fault": "bold red"}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -73,8 +63,9 @@ _STATE_COLOUR = {"running": GREEN, "armed": CYAN, "idle": CYAN, "stopping": YELL
 class WatchState:
     """What the watcher knows: the last sample and status, counters, the receive rate."""
 
-    def __init__(self, endpoint, now):
+    def __init__(self, endpoint, now, clamp_v=DEFAULT_CLAMP_V):
         self.endpoint = endpoint
+        self.clamp_v = clamp_v    # passed through to the snapshot (the telemetry does not carry it)
         self.t_start = now
         self.sample = None
         self.status = None
@@ -149,6 +140,7 @@ class WatchState:
         return len(self._window) / span
 
     def snapshot(self, now, wall_time=None, force_stale=False, color=True):
+        """A plain dict of everything :func:`render` shows (no live objects, so it can be faked in tests)."""
         ref = self.last_rx if self.last_rx is not None else self.t_start
         age = max(0.0, now - ref)
 
@@ -171,6 +163,7 @@ class WatchState:
             "ever_received": self.last_rx is not None,
             "stale": bool(force_stale or age >= STALE_S),
             "color": color,
+            "clamp_v": self.clamp_v,
         }
 
 
@@ -187,6 +180,7 @@ def _f(x):
 
 
 def _get(d, *keys):
+    """d[k1][k2]..., or None where a level is missing or not a dict."""
     for k in keys:
         if not isinstance(d, dict):
             return None
@@ -203,6 +197,11 @@ def _int(x, missing="-"):
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
         return missing
     return str(int(x))
+
+
+def _scaled(x):
+    v = _f(x)
+    return None if v is None else v * 1e6       # m -> µm, rad -> µrad
 
 
 def _bar(value, full_scale, width):
@@ -229,31 +228,14 @@ def _odd_down(n):
     return n if n % 2 else n - 1
 
 
-def _clamped(v):
+def _clamp_v(snap):
+    v = _f(snap.get("clamp_v"))
+    return v if v is not None and v > 0 else DEFAULT_CLAMP_V
+
+
+def _clamped(v, clamp_v):
     v = _f(v)
-    return v is not None and abs(v) >= CLAMP_FRACTION * DAC_CLAMP_V
-
-
-def _visible_len(s):
-    return len(_ANSI_RE.sub("", s))
-
-
-def _fit(line, width):
-    """Cut a line to `width` visible characters, keeping (and closing) ANSI escapes."""
-    if width <= 0 or _visible_len(line) <= width:
-        return line
-    out, n, i = [], 0, 0
-    while i < len(line) and n < width:
-        m = _ANSI_RE.match(line, i)
-        if m:
-            out.append(m.group())
-            i = m.end()
-            continue
-        out.append(line[i])
-        n += 1
-        i += 1
-    s = "".join(out)
-    return s + RESET if "\x1b" in s else s
+    return v is not None and abs(v) >= CLAMP_FRACTION * clamp_v
 
 
 def _percentiles(d):
@@ -285,13 +267,17 @@ def _is_stale(snapshot):
 def render(snapshot: dict, width: int, tty: bool) -> str:
     """Render a snapshot (see WatchState.snapshot) as text.
 
-    tty=True: a multi-line frame (with colour unless snapshot["color"] is False), every line cut
-    to `width` visible characters; the caller positions the cursor. tty=False: exactly one
-    plain-text line without escape codes (`width` is ignored so log lines stay complete).
+    tty=True: the multi-line :func:`frame` as a terminal would show it (ANSI colour unless
+    snapshot["color"] is False), no line wider than `width`. tty=False: exactly one plain-text
+    line without escape codes (`width` is ignored so log lines stay complete).
     """
-    if tty:
-        return _render_frame(snapshot, width, bool(snapshot.get("color", True)))
-    return _render_line(snapshot)
+    if not tty:
+        return _render_line(snapshot)
+    width = int(width) if width and width > 0 else 80
+    console = Console(file=io.StringIO(), width=width, force_terminal=True, highlight=False,
+                      color_system="standard" if snapshot.get("color", True) else None)
+    console.print(frame(snapshot, width))
+    return console.file.getvalue().rstrip("\n")
 
 
 def _render_line(snap):
@@ -308,12 +294,12 @@ def _render_line(snap):
              f"rx={_num(snap.get('rx_rate_hz'), '.1f')}/s",
              f"seq={_int(_get(sample, 'seq'))}"]
     parts.append("pose[um|urad] " + " ".join(
-        f"{d}={_num(_scaled(_get(sample, 'pose', d)), '+.3f')}" for d in DOFS))
-    parts.append("err " + " ".join(f"{d}={_num(_scaled(_get(sample, 'error', d)), '+.3f')}" for d in DOFS))
-    parts.append("i[A] " + " ".join(f"{c}={_num(_get(sample, 'i', c), '+.3f')}" for c in COILS))
-    parts.append("i_cmd[A] " + " ".join(f"{c}={_num(_get(sample, 'i_cmd', c), '+.3f')}" for c in COILS))
-    parts.append("dac[V] " + " ".join(f"{c}={_num(_get(sample, 'dac_v', c), '+.2f')}" for c in COILS))
-    clamped = [c for c in COILS if _clamped(_get(sample, "dac_v", c))]
+        f"{d}={_num(_scaled(_get(sample, 'pose', d)), '+.3f')}" for d in DOF_NAMES))
+    parts.append("err " + " ".join(f"{d}={_num(_scaled(_get(sample, 'error', d)), '+.3f')}" for d in DOF_NAMES))
+    parts.append("i[A] " + " ".join(f"{c}={_num(_get(sample, 'i', c), '+.3f')}" for c in COIL_NAMES))
+    parts.append("i_cmd[A] " + " ".join(f"{c}={_num(_get(sample, 'i_cmd', c), '+.3f')}" for c in COIL_NAMES))
+    parts.append("dac[V] " + " ".join(f"{c}={_num(_get(sample, 'dac_v', c), '+.2f')}" for c in COIL_NAMES))
+    clamped = [c for c in COIL_NAMES if _clamped(_get(sample, "dac_v", c), _clamp_v(snap))]
     if clamped:
         parts.append("CLAMP=" + ",".join(clamped))
     for name, key in (("lat_us", "lateness_us"), ("exec_us", "exec_us")):
@@ -330,104 +316,159 @@ def _render_line(snap):
     return " ".join(parts)
 
 
-def _scaled(x):
-    v = _f(x)
-    return None if v is None else v * 1e6       # m -> µm, rad -> µrad
+def _line(*parts):
+    """One line of styled text (parts: str or (str, style)), cut rather than wrapped when too long."""
+    return Text.assemble(*parts, no_wrap=True, overflow="ellipsis")
 
 
-def _render_frame(snap, width, color):
-    def c(code, text):
-        return f"{code}{text}{RESET}" if color else text
+def _table(*headers):
+    """A borderless table whose first column starts at the left edge; headers ending in '>' are right-justified."""
+    table = Table(box=None, pad_edge=False, show_edge=False, header_style="bold")
+    for h in headers:
+        right = h.endswith(">")
+        table.add_column(h.rstrip(">"), justify="right" if right else "left", no_wrap=True, overflow="ellipsis")
+    return table
 
-    width = int(width) if width and width > 0 else 80
+
+class _CutRight:
+    """Renders `renderable` at least `min_width` wide and cuts each line to the available width
+    (instead of letting tables squeeze their columns on a narrow terminal)."""
+
+    def __init__(self, renderable, min_width):
+        self.renderable, self.min_width = renderable, min_width
+
+    def __rich_console__(self, console, options):
+        width = options.max_width
+        lines = console.render_lines(self.renderable, options.update_width(max(width, self.min_width)), pad=False)
+        for line in lines:
+            yield from Segment.adjust_line_length(line, width, pad=False)
+            yield Segment.line()
+
+
+def frame(snap: dict, width: int = 80):
+    """The terminal view of a snapshot as a rich renderable, laid out for `width` columns."""
+    width = max(int(width) if width and width > 0 else 80, MIN_LAYOUT_WIDTH)
     sample, status = snap.get("sample"), snap.get("status")
     endpoint = snap.get("endpoint", "?")
-    lines = []
-    title = f"maglevd watch  {endpoint}"
-    clock = _clock(snap.get("wall_time"))
-    pad = max(1, width - len(title) - len(clock))
-    lines.append(c(BOLD, title) + " " * pad + clock)
-
+    head = Table.grid(expand=True)
+    head.add_column(no_wrap=True, overflow="ellipsis")
+    head.add_column(justify="right", no_wrap=True)
+    head.add_row(Text(f"maglevd watch  {endpoint}", style="bold"), _clock(snap.get("wall_time")))
+    parts = [head]
     if _is_stale(snap):
-        lines.append(c(INVERSE + YELLOW, f" {_no_telemetry_text(snap)} "))
+        parts.append(_line((f" {_no_telemetry_text(snap)} ", "reverse yellow")))
     elif sample is None and status is None:
-        lines.append(c(DIM, f"waiting for telemetry from {endpoint} ..."))
+        parts.append(_line((f"waiting for telemetry from {endpoint} ...", "dim")))
     if sample is None and status is None:
-        return "\n".join(_fit(line, width) for line in lines)
+        return _CutRight(Group(*parts), MIN_LAYOUT_WIDTH)
 
     state = _get(status, "state")
-    state_txt = str(state).upper() if state else "?"
-    state_col = _STATE_COLOUR.get(str(state), "")
-    status_note = ""
     status_age = _f(snap.get("status_age_s"))
+    note = ""
     if status is None:
-        status_note = "  " + c(YELLOW, "(no maglev/status yet)")
+        note = ("  (no maglev/status yet)", "yellow")
     elif status_age is not None and status_age >= STALE_S:
-        status_note = "  " + c(YELLOW, f"(status {status_age:.1f} s old)")
-    lines.append(f"state {c(state_col, state_txt) if state_col else state_txt}"
-                 f"   controller {_get(status, 'controller') or '?'}"
-                 f"   rate {_num(_get(status, 'rate_hz'), '.0f')} Hz"
-                 f"   cycles {_int(_get(status, 'cycles'))}" + status_note)
-    sample_note = ""
-    if sample is None:
-        sample_note = "  " + c(YELLOW, "(no maglev/sample yet)")
-    lines.append(f"rx {_num(snap.get('rx_rate_hz'), '.1f')} samples/s"
-                 f"   seq {_int(_get(sample, 'seq'))}"
-                 f"   t {_num(_get(sample, 'timestamp'), '.3f')} s" + sample_note)
-    lines.append("")
+        note = (f"  (status {status_age:.1f} s old)", "yellow")
+    parts.append(_line("state ", (str(state).upper() if state else "?", STATE_STYLE.get(str(state), "")),
+                       f"   controller {_get(status, 'controller') or '?'}"
+                       f"   rate {_num(_get(status, 'rate_hz'), '.0f')} Hz"
+                       f"   cycles {_int(_get(status, 'cycles'))}", note))
+    parts.append(_line(f"rx {_num(snap.get('rx_rate_hz'), '.1f')} samples/s"
+                       f"   seq {_int(_get(sample, 'seq'))}"
+                       f"   t {_num(_get(sample, 'timestamp'), '.3f')} s",
+                       ("  (no maglev/sample yet)", "yellow") if sample is None else ""))
+    parts.append(Text())
 
-    # pose / error
-    col = 15
-    columns = ("pose", "ref", "error") if width >= 80 else ("pose", "error")   # narrow: drop ref
-    fixed = 6 + len(columns) * col + 2
-    bw = _odd_down(max(11, min(41, width - fixed - 2)))
-    lines.append(c(BOLD, f"{'DOF':<6}" + "".join(f"{k:>{col}}" for k in columns) + "  "
-                         f"error (±{ERROR_FULL_SCALE_UM:g} µm | ±{ERROR_FULL_SCALE_URAD:g} µrad)"))
-    for d in DOFS:
-        unit = "µm  " if d in LINEAR_DOFS else "µrad"
-        fs = ERROR_FULL_SCALE_UM if d in LINEAR_DOFS else ERROR_FULL_SCALE_URAD
+    # pose / error, bars of the error (narrow terminal: no ref column)
+    columns = ("pose", "ref", "error") if width >= 80 else ("pose", "error")
+    bar_w = _odd_down(max(11, min(41, width - 6 - 15 * len(columns) - 4)))
+    pose = _table("DOF", *(k + ">" for k in columns),
+                  f"error (±{ERROR_FULL_SCALE_UM:g} µm | ±{ERROR_FULL_SCALE_URAD:g} µrad)")
+    for d in DOF_NAMES:
+        unit, fs = ("µm  ", ERROR_FULL_SCALE_UM) if d in LINEAR_DOFS else ("µrad", ERROR_FULL_SCALE_URAD)
         vals = [_scaled(_get(sample, k, d)) for k in columns]
-        cells = "".join(f"{_num(v, '+10.3f', missing='-'):>10} {unit}" for v in vals)
-        bar = _bar(vals[-1], fs, bw)
-        if vals[-1] is not None and abs(vals[-1]) > fs:
-            bar = c(YELLOW, bar)
-        lines.append(f"{d:<6}{cells}  {bar}")
-    lines.append("")
+        over = vals[-1] is not None and abs(vals[-1]) > fs
+        pose.add_row(d, *(f"{_num(v, '+.3f')} {unit}" for v in vals),
+                     Text(_bar(vals[-1], fs, bar_w), style="yellow" if over else ""))
+    parts += [pose, Text()]
 
-    # coils
-    fixed = 6 + 9 + 11 + 9 + 2
-    bw = _odd_down(max(11, min(41, width - fixed - 2 - 8)))
-    lines.append(c(BOLD, f"{'coil':<6}{'i (A)':>9}{'i_cmd (A)':>11}{'dac (V)':>9}  "
-                         f"dac (±{DAC_CLAMP_V:g} V clamp)"))
-    for coil in COILS:
-        i = _get(sample, "i", coil)
-        icmd = _get(sample, "i_cmd", coil)
+    # coils, bars of the DAC volts against the clamp
+    clamp_v = _clamp_v(snap)
+    bar_w = _odd_down(max(11, min(41, width - 6 - 9 - 11 - 9 - 14)))
+    coils = _table("coil", "i (A)>", "i_cmd (A)>", "dac (V)>", f"dac (±{clamp_v:g} V clamp)", "")
+    for coil in COIL_NAMES:
         v = _get(sample, "dac_v", coil)
-        row = (f"{coil:<6}{_num(i, '+9.3f'):>9}{_num(icmd, '+11.3f'):>11}{_num(v, '+9.2f'):>9}  "
-               f"{_bar(v, DAC_CLAMP_V, bw)}")
-        if _clamped(v):
-            row += " " + c(RED + BOLD, "CLAMP" + ("+" if _f(v) > 0 else "-"))
-        lines.append(row)
-    lines.append("")
+        marker = Text("CLAMP" + ("+" if _f(v) > 0 else "-"), style="bold red") if _clamped(v, clamp_v) else ""
+        coils.add_row(coil, _num(_get(sample, "i", coil), "+.3f"), _num(_get(sample, "i_cmd", coil), "+.3f"),
+                      _num(v, "+.2f"), Text(_bar(v, clamp_v, bar_w)), marker)
+    parts += [coils, Text()]
 
-    # timing
-    lines.append(c(BOLD, "timing (µs)")
-                 + f"   last sample: lateness {_num(_get(sample, 'timing', 'lateness_us'), '.1f')}"
-                 f"  exec {_num(_get(sample, 'timing', 'exec_us'), '.1f')}")
-    lines.append(f"  lateness  {_percentiles(_get(status, 'lateness_us'))}")
-    lines.append(f"  exec      {_percentiles(_get(status, 'exec_us'))}")
-
+    # timing and counters (a counter above zero in red)
     def counter(label, value):
-        txt = f"{label} {_int(value)}"
-        return c(RED, txt) if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0 else txt
-    lines.append("  " + "   ".join([
-        counter("overruns", _get(status, "overruns")),
-        counter("dropped log", _get(status, "dropped_log")),
-        counter("dropped telemetry", _get(status, "dropped_telemetry")),
-        counter("rx gaps", snap.get("seq_gaps")),
-        counter("bad msgs", snap.get("bad")),
-    ]))
-    return "\n".join(_fit(line, width) for line in lines)
+        bad = isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
+        return (f"{label} {_int(value)}", "red" if bad else "")
+    counters = [counter("overruns", _get(status, "overruns")),
+                counter("dropped log", _get(status, "dropped_log")),
+                counter("dropped telemetry", _get(status, "dropped_telemetry")),
+                counter("rx gaps", snap.get("seq_gaps")),
+                counter("bad msgs", snap.get("bad"))]
+    parts += [
+        _line(("timing (µs)", "bold"),
+              f"   last sample: lateness {_num(_get(sample, 'timing', 'lateness_us'), '.1f')}"
+              f"  exec {_num(_get(sample, 'timing', 'exec_us'), '.1f')}"),
+        _line(f"  lateness  {_percentiles(_get(status, 'lateness_us'))}"),
+        _line(f"  exec      {_percentiles(_get(status, 'exec_us'))}"),
+        _line("  ", *[p for c in counters for p in (c, "   ")][:-1]),
+    ]
+    return _CutRight(Group(*parts), MIN_LAYOUT_WIDTH)
+
+
+# ----------------------------------------------------------------------------------------------
+# the keyboard: `q` quits
+# ----------------------------------------------------------------------------------------------
+
+class QuitKey:
+    """Watches a file descriptor for the `q` key without blocking.
+
+    On a terminal the fd is switched to cbreak mode (keys arrive without Enter and are not echoed;
+    Ctrl-C still interrupts) until :meth:`close`, which restores the saved settings. Any other fd
+    (a pipe in tests) is just read.
+    """
+
+    def __init__(self, fd):
+        self.fd = fd
+        self.eof = False
+        self._saved = None
+        if os.isatty(fd):
+            import termios
+            import tty
+            self._saved = termios.tcgetattr(fd)
+            tty.setcbreak(fd)
+
+    def pressed(self):
+        """Consume the keys waiting on the fd; True if `q` or `Q` was among them."""
+        if self.eof or not select.select([self.fd], [], [], 0)[0]:
+            return False
+        data = os.read(self.fd, 1024)
+        self.eof = not data
+        return b"q" in data.lower()
+
+    def close(self):
+        """Restore the terminal settings (once; harmless for a pipe)."""
+        if self._saved is not None:
+            import termios
+            termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
+            self._saved = None
+
+
+def _foreground_tty(stream):
+    """The fd of `stream` if it is a terminal and we are its foreground job (changing a terminal's
+    mode from a background job would stop us with SIGTTOU), else None."""
+    try:
+        fd = stream.fileno()
+        return fd if os.isatty(fd) and os.tcgetpgrp(fd) == os.getpgrp() else None
+    except (AttributeError, ValueError, OSError):
+        return None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -441,23 +482,21 @@ def _isatty(stream):
         return False
 
 
-def _width(tty):
-    if not tty:
-        return 0
-    return shutil.get_terminal_size((100, 24)).columns
-
-
 def run_watch(endpoint: str = DEFAULT_ENDPOINT, duration_s: float | None = None, once: bool = False,
-              stream=sys.stdout, *, timeout_s: float = ONCE_TIMEOUT_S, refresh_hz: float | None = None) -> int:
-    """Watch the telemetry at `endpoint`; returns an exit code.
+              stream=None, *, timeout_s: float = ONCE_TIMEOUT_S, refresh_hz: float | None = None,
+              clamp_v: float = DEFAULT_CLAMP_V, keys_fd: int | None = None) -> int:
+    """Watch the telemetry at `endpoint` on `stream` (default stdout); returns an exit code.
 
-    duration_s: stop (exit 0) after this many seconds; None runs until Ctrl-C (exit 0).
+    duration_s: stop (exit 0) after this many seconds; None runs until `q` or Ctrl-C (exit 0).
     once: print one snapshot as soon as a maglev/sample and a maglev/status have arrived and
     return 0, or after `timeout_s` return 1 (printing what there is, or the no-telemetry line).
     refresh_hz: redraw rate, capped at 10 Hz; default 10 Hz on a terminal, 1 Hz otherwise.
+    clamp_v: the DAC clamp (config controller.current_loop.clamp_v) the DAC bars and CLAMP marks use.
+    keys_fd: where `q` is read from; default stdin when it and `stream` are terminals (not with once).
     """
     import zmq
 
+    stream = sys.stdout if stream is None else stream
     tty = _isatty(stream)
     color = tty and "NO_COLOR" not in os.environ
     if refresh_hz is None:
@@ -480,21 +519,23 @@ def run_watch(endpoint: str = DEFAULT_ENDPOINT, duration_s: float | None = None,
     poller.register(sock, zmq.POLLIN)
 
     start = time.monotonic()
-    state = WatchState(endpoint, start)
-    live = tty and not once                  # redraw in place
-    cursor_hidden = False
-
-    def write(text):
-        stream.write(text)
-        stream.flush()
+    state = WatchState(endpoint, start, clamp_v=clamp_v)
+    console = Console(file=stream, force_terminal=True, highlight=False,
+                      color_system="auto" if color else None) if tty else None
+    live = Live(console=console, auto_refresh=False, redirect_stdout=False, redirect_stderr=False) \
+        if tty and not once else None                   # redraw in place
+    if keys_fd is None and live is not None:
+        keys_fd = _foreground_tty(sys.stdin)
+    keys = None
 
     def draw(snapshot):
-        if live:
-            width = _width(True)
-            frame = render(snapshot, width, True)
-            write(HOME + frame.replace("\n", CLEAR_EOL + "\n") + CLEAR_EOL + CLEAR_BELOW)
+        if live is not None:
+            live.update(frame(snapshot, console.width), refresh=True)
+        elif console is not None:
+            console.print(frame(snapshot, console.width))
         else:
-            write(render(snapshot, _width(tty), tty) + "\n")
+            stream.write(render(snapshot, 0, False) + "\n")
+            stream.flush()
 
     def drain():
         for _ in range(MAX_DRAIN_PER_TICK):
@@ -508,9 +549,11 @@ def run_watch(endpoint: str = DEFAULT_ENDPOINT, duration_s: float | None = None,
                 state.bad += 1
 
     try:
-        if live:
-            write(HIDE_CURSOR + CLEAR_SCREEN + HOME)
-            cursor_hidden = True
+        if live is not None:
+            live.start()
+        if keys_fd is not None:
+            keys = QuitKey(keys_fd)
+            poller.register(keys_fd, zmq.POLLIN)        # a key press wakes the loop at once
         next_draw = start
         while True:
             now = time.monotonic()
@@ -533,18 +576,26 @@ def run_watch(endpoint: str = DEFAULT_ENDPOINT, duration_s: float | None = None,
                 if duration_s is not None:
                     wake = min(wake, start + duration_s)
             timeout_ms = max(0.0, wake - time.monotonic()) * 1000.0
-            if poller.poll(timeout=min(timeout_ms, 1000.0 * period)):
+            events = dict(poller.poll(timeout=min(timeout_ms, 1000.0 * period)))
+            if sock in events:
                 drain()
+            if keys is not None and keys_fd in events:
+                if keys.pressed():
+                    return EXIT_OK
+                if keys.eof:                             # stdin closed: stop polling it
+                    poller.unregister(keys_fd)
+                    keys.close()
+                    keys = None
     except KeyboardInterrupt:
         return EXIT_OK
     except BrokenPipeError:
-        cursor_hidden = False                # nobody left to show the cursor to
         return EXIT_OK
     finally:
-        if cursor_hidden:
+        if keys is not None:
+            keys.close()
+        if live is not None:
             try:
-                stream.write(SHOW_CURSOR + "\n")
-                stream.flush()
+                live.stop()                              # last frame stays, cursor shown again
             except (OSError, ValueError):
                 pass
         sock.close()
@@ -552,7 +603,8 @@ def run_watch(endpoint: str = DEFAULT_ENDPOINT, duration_s: float | None = None,
 
 
 # ----------------------------------------------------------------------------------------------
-# command line (`maglevd watch` is wired in maglevd.cli.main; `python -m maglevd.tools.watch` works too)
+# command line: the options are defined here once; `maglevd watch` (maglevd.cli.main) adds them
+# with add_arguments() and runs main_from_args(); `python -m maglevd.tools.watch` uses main()
 # ----------------------------------------------------------------------------------------------
 
 def _positive(text):
@@ -562,28 +614,39 @@ def _positive(text):
     return v
 
 
+def _refresh_hz(text):
+    v = _positive(text)
+    if v > MAX_REFRESH_HZ:
+        raise argparse.ArgumentTypeError(f"at most {MAX_REFRESH_HZ:g} Hz, got {text}")
+    return v
+
+
 def add_arguments(parser):
-    parser.add_argument("--endpoint", default=DEFAULT_ENDPOINT,
-                        help=f"telemetry PUB endpoint to connect to (default {DEFAULT_ENDPOINT})")
+    """Add the watch's options (--telemetry, --duration, --once, --timeout, --refresh) to `parser`."""
+    parser.add_argument("--telemetry", metavar="ENDPOINT",
+                        help=f"telemetry endpoint to connect to (default: ask the daemon, else {DEFAULT_ENDPOINT})")
     parser.add_argument("--duration", type=_positive, help="exit after this many seconds")
     parser.add_argument("--once", action="store_true",
                         help="print one snapshot once a sample and a status arrived, then exit "
                              "(exit 1 if none within --timeout)")
     parser.add_argument("--timeout", type=_positive, default=ONCE_TIMEOUT_S,
                         help=f"--once gives up after this many seconds (default {ONCE_TIMEOUT_S:g})")
-    parser.add_argument("--refresh", type=_positive, metavar="HZ",
-                        help="redraw rate, at most 10 (default 10 on a terminal, 1 otherwise)")
+    parser.add_argument("--refresh", type=_refresh_hz, metavar="HZ",
+                        help=f"redraw rate, at most {MAX_REFRESH_HZ:g} (default 10 on a terminal, 1 otherwise)")
     return parser
 
 
-def cmd_watch(args):
-    return run_watch(args.endpoint, duration_s=args.duration, once=args.once,
-                     timeout_s=args.timeout, refresh_hz=args.refresh)
+def main_from_args(args, endpoint=None, clamp_v=DEFAULT_CLAMP_V):
+    """Run the watch with the options add_arguments() parsed; `endpoint` (e.g. the daemon's
+    telemetry endpoint) is used when --telemetry was not given, then DEFAULT_ENDPOINT."""
+    return run_watch(args.telemetry or endpoint or DEFAULT_ENDPOINT, duration_s=args.duration, once=args.once,
+                     timeout_s=args.timeout, refresh_hz=args.refresh, clamp_v=clamp_v)
 
 
 def main(argv=None):
+    """`python -m maglevd.tools.watch`: the same options, without asking a daemon."""
     parser = add_arguments(argparse.ArgumentParser(prog="maglevd watch", description=__doc__.splitlines()[0]))
-    return cmd_watch(parser.parse_args(argv))
+    return main_from_args(parser.parse_args(argv))
 
 
 if __name__ == "__main__":
