@@ -5,7 +5,7 @@ loop:
   rate_hz: 20000
 
 controller:
-  type: none            # none (zero current); adaptive and pid arrive with the controllers
+  type: none            # none: 0 V on every coil (open loop, the carrier falls); pid or adaptive levitate
 
 hal:
   backend: sim

@@ -4,7 +4,7 @@ What a control engineer does with an identified model: linearise the stage at
 its operating point (sim_plant.linearize), read off the modal mass, stiffness
 and input gain of each DOF, and place the poles.  Prints YAML for the
 `controller:` section and, with --write, writes the generated module
-maglevd/controllers/default_gains.py that maglevd/config/schema.py reads.
+maglevd/controllers/default_gains.py that maglevd/controllers/schema.py reads.
 
     python scripts/design_gains.py [--f-pid 60] [--zeta 1.0] [--beta 0.3]
     python scripts/design_gains.py --write     # regenerate default_gains.py
@@ -192,7 +192,7 @@ Regenerate from the repository root with
 
 and check that this file is up to date with ``--check`` in place of ``--write``
 (tests/test_default_gains.py does).  To change the design, change the options
-(or the plant defaults) and regenerate; maglevd/config/schema.py reads these
+(or the plant defaults) and regenerate; maglevd/controllers/schema.py reads these
 names as the defaults of the ``controller:`` section.
 
 Design: the nominal plant (the ``plant:`` and ``kinematics:`` defaults)

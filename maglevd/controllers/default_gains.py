@@ -6,7 +6,7 @@ Regenerate from the repository root with
 
 and check that this file is up to date with ``--check`` in place of ``--write``
 (tests/test_default_gains.py does).  To change the design, change the options
-(or the plant defaults) and regenerate; maglevd/config/schema.py reads these
+(or the plant defaults) and regenerate; maglevd/controllers/schema.py reads these
 names as the defaults of the ``controller:`` section.
 
 Design: the nominal plant (the ``plant:`` and ``kinematics:`` defaults)

@@ -1,0 +1,22 @@
+"""The schema's leaf: ``Param``, one configuration key's default, type, unit and bounds."""
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Param:
+    default: Any
+    kind: str                 # float | int | bool | str | floats | events
+    unit: str = ""
+    doc: str = ""
+    min: float | None = None  # inclusive
+    max: float | None = None  # inclusive
+    gt: float | None = None   # exclusive lower bound
+    length: int | None = None
+    choices: tuple = ()
+    nullable: bool = False
+
+
+def _pos(default, unit, doc, **kw):
+    """A float that must be > 0."""
+    return Param(default, "float", unit, doc, gt=0.0, **kw)

@@ -1,0 +1,88 @@
+"""The controllers' config section: ``controller:`` (choice, current loops, reference, PID and adaptive gains).
+
+The design defaults come from the generated default_gains.py; the choices of
+``type`` and ``partition`` from the controller table (table.py).
+"""
+from hal.stage_names import DOF_NAMES, dof_unit
+from maglevd.config.param import Param, _pos
+from maglevd.controllers.default_gains import (ADAPTIVE_INITIAL, NAIVE_KD, NAIVE_KI, NAIVE_KP, NOMINAL_L, NOMINAL_R,
+                                               PID_KD, PID_KI, PID_KP)
+from maglevd.controllers.table import choices
+
+ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), see the issue notes
+    "a11": 1e3, "b11": 1e-4, "v1": 25.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
+    "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
+    "v3": 1e4, "v4": 60.0, "v5": 120.0,
+    "a31": 0.0, "a32": 0.0, "a41": 100.0, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
+    "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
+}
+
+SECTIONS = {
+    "controller": {
+        "type": Param("none", "str", "", "controller kernel", choices=choices("type")),
+        "partition": Param("kinematic", "str", "", "pid: modal loops (kinematic) or sensor-nearest-coil loops "
+                           "(naive), paper 001", choices=choices("partition")),
+        "velocity_filter": {
+            "frequency_hz": _pos(500.0, "Hz", "natural frequency of the pose-rate filter (1 kHz passes so much "
+                                 "sensor noise that the amplifiers sit at the clamp: 3x the DAC rms)"),
+            "damping": _pos(0.7, "", "damping ratio of the pose-rate filter"),
+        },
+        "current_loop": {
+            "bandwidth_hz": _pos(1000.0, "Hz", "closed-loop bandwidth of each coil's PI"),
+            "coil_resistance": Param(NOMINAL_R, "floats", "ohm", "the loop's model of R (I1 I2 IA IC ID)",
+                                     length=5, gt=0.0),
+            "coil_inductance": Param(NOMINAL_L, "floats", "H", "the loop's model of L", length=5, gt=0.0),
+            "amplifier_gain": _pos(5.0, "V/V", "the loop's model of K_A"),
+            "clamp_v": _pos(9.0, "V", "amplifier input limit the loop respects"),
+            "current_limit": Param([0.9, 0.9, 2.7, 5.4, 5.4], "floats", "A", "coil current command limits",
+                                   length=5, gt=0.0),
+        },
+        "reference": {name: Param(0.0, "float", dof_unit(name), "reference pose", min=-2e-3, max=2e-3)
+                      for name in DOF_NAMES},
+        "excitation": {
+            "dof": Param("none", "str", "", "DOF the reference excitation is added to", choices=("none",) + DOF_NAMES),
+            "kind": Param("chirp", "str", "", "logarithmic chirp f0->f1, or sine at f0", choices=("chirp", "sine")),
+            "amplitude": Param(1.0e-5, "float", "m or rad", "", min=0.0, max=1e-3),
+            "f0_hz": _pos(1.0, "Hz", ""),
+            "f1_hz": _pos(500.0, "Hz", ""),
+            "start": Param(0.2, "float", "s", "", min=0.0),
+            "duration": _pos(2.0, "s", ""),
+        },
+        "pid": {
+            "kinematic": {       # modal loops; u in paper 000's modal amperes per m or rad
+                "kp": Param(PID_KP, "floats", "A/m, A/rad", "X theta Z phi psi", length=5, min=0.0),
+                "ki": Param(PID_KI, "floats", "A/(m s)", "", length=5, min=0.0),
+                "kd": Param(PID_KD, "floats", "A s/m", "", length=5, min=0.0),
+                "z_max": Param([1.0, 1.0, 8.0, 4.0, 4.0], "floats", "A", "integrator limits", length=5, min=0.0),
+            },
+            "naive": {           # sensor j -> nearest coil, A per m of sensor reading
+                "kp": Param(NAIVE_KP, "floats", "A/m", "sensors 1..5", length=5, min=0.0),
+                "ki": Param(NAIVE_KI, "floats", "A/(m s)", "", length=5, min=0.0),
+                "kd": Param(NAIVE_KD, "floats", "A s/m", "", length=5, min=0.0),
+                "z_max": Param([0.5, 2.0, 0.5, 2.0, 4.0], "floats", "A", "integrator limits", length=5, min=0.0),
+            },
+            "bang_bang": {
+                "enabled": Param(False, "bool", "", "paper 001's hybrid: full effort beyond the threshold"),
+                "threshold": Param([3e-4, 5e-3, 3e-4, 5e-3, 5e-3], "floats", "m, rad", "", length=5, gt=0.0),
+                "level": Param([1.5, 1.5, 12.0, 8.0, 8.0], "floats", "A", "modal command", length=5, min=0.0),
+            },
+        },
+        "adaptive": {
+            "lambda_x": _pos(200.0, "1/s", "eq. 3.9 (paper: lambda1 = 100)"),
+            "lambda_theta": _pos(200.0, "1/s", "eq. 3.9 for theta (paper: lambda2 = 80)"),
+            "gp": Param([37500.0, 37500.0, 37500.0], "floats", "1/s^2", "G_P, eq. 3.13 (paper: 300 200 200)",
+                        length=3, gt=0.0),
+            "gd": Param([400.0, 400.0, 400.0], "floats", "1/s", "G_D (paper: 30 20 20)", length=3, gt=0.0),
+            "projection": Param(0.1, "float", "", "floor of b_hat, D_B_hat as a fraction of the initial "
+                                "value; 0 = the paper's unprojected laws", min=0.0, max=1.0),
+            "sigma": Param(0.0, "float", "1/s", "sigma-modification leak towards the initial estimates; "
+                           "0 = off", min=0.0),
+            "dead_zone": Param([0.0] * 5, "floats", "m/s, rad/s", "no adaptation while |s| is below", length=5,
+                               min=0.0),
+            "gamma": {name: Param(value, "float", "", "adaptation gain", min=0.0)
+                      for name, value in ADAPTIVE_GAMMA.items()},
+            "initial": {name: Param(value, "float", "", "initial estimate (the nominal model)")
+                        for name, value in ADAPTIVE_INITIAL.items()},
+        },
+    },
+}

@@ -1,0 +1,24 @@
+"""The safety monitor's config section: ``safety:`` (fault checks, their thresholds, the re-arm time)."""
+from hal.stage_names import DOF_NAMES, dof_unit
+from maglevd.config.param import Param, _pos
+
+_TRAVEL = (0.95e-3, 15e-3, 0.95e-3, 12e-3, 14e-3)     # X theta Z phi psi
+
+SECTIONS = {
+    "safety": {
+        "enabled": Param(True, "bool", "", "fault detection and the safe state (0 V on every amplifier)"),
+        "gap_v_min": Param(0.02, "float", "V", "a gap sensor below this is out of range or has no signal"),
+        "gap_v_max": Param(1.98, "float", "V", "a gap sensor above this is out of range (2 mm = 2 V)"),
+        "range_samples": Param(5, "int", "", "consecutive samples out of range that make a fault", min=1),
+        "stuck_ms": _pos(10.0, "ms", "a gap sensor code unchanged this long is stuck (noise moves it ~every sample)"),
+        "jump_m": _pos(50e-6, "m", "a gap reading moving more than this per sample (the carrier cannot)"),
+        "jump_samples": Param(1, "int", "", "consecutive jumps that make a fault (one impossible jump is enough)", min=1),
+        "travel": {name: _pos(value, dof_unit(name), "pose limit") for name, value in zip(DOF_NAMES, _TRAVEL)},
+        "travel_samples": Param(10, "int", "", "consecutive samples beyond the limits", min=1),
+        "coil_threshold_a": _pos(0.05, "A", "current monitor vs RL model residual that counts"),
+        "coil_fraction": Param(0.2, "float", "", "plus this fraction of the modelled current", min=0.0),
+        "coil_ms": _pos(2.0, "ms", "how long the residual must persist"),
+        "rearm_s": Param(0.5, "float", "s", "after a reset, range and travel are not checked this long (the "
+                         "carrier lifts off its stops)", min=0.0),
+    },
+}
