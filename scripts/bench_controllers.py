@@ -15,9 +15,9 @@ from numba import njit
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from maglevd.config.loader import defaults                                   # noqa: E402
-from maglevd.controllers import adaptive, pid_kinematic, pid_naive, zero_current   # noqa: E402
-from maglevd.controllers.registry import make_arrays                  # noqa: E402
+from maglevd.config.loader import defaults  # noqa: E402
+from maglevd.controllers import adaptive, pid_kinematic, pid_naive, zero_current  # noqa: E402
+from maglevd.controllers.registry import make_arrays  # noqa: E402
 
 
 @njit

@@ -99,8 +99,8 @@ def main():
     ap.add_argument("--rate", type=float, default=20000.0)
     ap.add_argument("--controller", default="pid")
     a = ap.parse_args()
-    from maglevd.net.control_client import request
     from maglevd.daemon import rt_host
+    from maglevd.net.control_client import request
     period_us = int(round(1e6 / a.rate))
     cpu = os.cpu_count() - 1
     print(f"{a.rate:.0f} Hz ({period_us} us), {a.seconds:.0f} s each, CPU {cpu}, SCHED_FIFO 80; "

@@ -26,8 +26,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory  # 
 from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
-from maglevd.log.proto_layout import Field, FixedProtoMessage  # noqa: E402
 from maglevd.log.mcap_writer import McapLogWriter  # noqa: E402
+from maglevd.log.proto_layout import Field, FixedProtoMessage  # noqa: E402
 
 SAMPLE = FixedProtoMessage(
     "maglevd.Sample",

@@ -18,13 +18,14 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from maglevd.config.loader import defaults                     # noqa: E402
-from maglevd.rt.cycle import run_lockstep                  # noqa: E402
-from hal.backends import make_card                      # noqa: E402
-from maglevd.rt.wiring import make_loop                 # noqa: E402
-from maglevd.tools.offline_sim import run_sim                 # noqa: E402
-from numba import njit                                  # noqa: E402
-from sim_plant.integrator import rk4_step               # noqa: E402
+from numba import njit  # noqa: E402
+
+from hal.backends import make_card  # noqa: E402
+from maglevd.config.loader import defaults  # noqa: E402
+from maglevd.rt.cycle import run_lockstep  # noqa: E402
+from maglevd.rt.wiring import make_loop  # noqa: E402
+from maglevd.tools.offline_sim import run_sim  # noqa: E402
+from sim_plant.integrator import rk4_step  # noqa: E402
 
 
 def _config(substeps):

@@ -32,13 +32,13 @@ import numpy as np
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-from maglevd.config.loader import defaults                         # noqa: E402
-from maglevd.rt.kinematics import currents_from_modal, gaps_from_pose, geometry  # noqa: E402
+from maglevd.config.loader import defaults  # noqa: E402
 from maglevd.controllers.adaptive_law import ESTIMATE_NAMES  # noqa: E402
-from maglevd.controllers.pid_naive import PAIRING           # noqa: E402
-from sim_plant import layout as L                           # noqa: E402
-from sim_plant.build import build_stage                     # noqa: E402
-from sim_plant.linearize import jacobian                    # noqa: E402
+from maglevd.controllers.pid_naive import PAIRING  # noqa: E402
+from maglevd.rt.kinematics import currents_from_modal, gaps_from_pose, geometry  # noqa: E402
+from sim_plant import layout as L  # noqa: E402
+from sim_plant.build import build_stage  # noqa: E402
+from sim_plant.linearize import jacobian  # noqa: E402
 
 OUTPUT = os.path.join("maglevd", "controllers", "default_gains.py")
 DEFAULT_DESIGN = {"f_pid_hz": 60.0, "zeta": 1.0, "beta": 0.3}

@@ -21,10 +21,10 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from hal.stage_names import DOF_NAMES                            # noqa: E402
+from hal.stage_names import DOF_NAMES  # noqa: E402
 from maglevd.config.loader import apply_override, load, read_yaml  # noqa: E402
-from maglevd.tools.offline_sim import run_sim                    # noqa: E402
-from maglevd.tools.report import analyse                         # noqa: E402
+from maglevd.tools.offline_sim import run_sim  # noqa: E402
+from maglevd.tools.report import analyse  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOFS = DOF_NAMES

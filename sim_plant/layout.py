@@ -13,7 +13,21 @@ State vector ``x`` (SI units, deviations from the nominal operating point, the
 
 # the names and order of the DOFs, coils and sensors (hal.stage_names)
 from hal.stage_names import (  # noqa: F401  (re-used by the physics through this module)
-    COIL_NAMES, DOF_NAMES, I1, I2, IA, IC, ID, N_COIL, N_DOF, N_SENSOR, PHI, PSI, THETA, X, Z,
+    COIL_NAMES,
+    DOF_NAMES,
+    I1,
+    I2,
+    IA,
+    IC,
+    ID,
+    N_COIL,
+    N_DOF,
+    N_SENSOR,
+    PHI,
+    PSI,
+    THETA,
+    X,
+    Z,
 )
 
 VEL = 5            # offset of the pose rates

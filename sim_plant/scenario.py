@@ -8,8 +8,19 @@ import numpy as np
 from numba import njit
 
 from sim_plant.layout import (
-    P_ADC_GLITCH, P_AMP_LIMIT, P_AMP_LIMIT_END, P_CARD_HANG, P_CARRIER_MASS, P_COIL_OPEN_END, P_MASS, P_RDRIFT,
-    P_RDRIFT_T0, P_SENSOR_FAULT, P_SENSOR_FEND, P_SENSOR_FVAL, P_SENSOR_OFFSET,
+    P_ADC_GLITCH,
+    P_AMP_LIMIT,
+    P_AMP_LIMIT_END,
+    P_CARD_HANG,
+    P_CARRIER_MASS,
+    P_COIL_OPEN_END,
+    P_MASS,
+    P_RDRIFT,
+    P_RDRIFT_T0,
+    P_SENSOR_FAULT,
+    P_SENSOR_FEND,
+    P_SENSOR_FVAL,
+    P_SENSOR_OFFSET,
 )
 
 EV_PAYLOAD = 1            # value: payload mass (kg) from t on

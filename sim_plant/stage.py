@@ -17,9 +17,23 @@ from numba import njit
 
 from sim_plant.integrator import rk4_step
 from sim_plant.layout import (
-    CUR, N_COIL, N_SENSOR, SENS, VEL,
-    P_COIL_OPEN_END, P_CURMON_GAIN, P_CURMON_NOISE, P_SENSOR_FAULT, P_SENSOR_FEND, P_SENSOR_FVAL, P_SENSOR_GAIN,
-    P_SENSOR_GAP0, P_SENSOR_HELD, P_SENSOR_NOISE, P_SENSOR_OFFSET, P_SENSOR_RANGE,
+    CUR,
+    N_COIL,
+    N_SENSOR,
+    P_COIL_OPEN_END,
+    P_CURMON_GAIN,
+    P_CURMON_NOISE,
+    P_SENSOR_FAULT,
+    P_SENSOR_FEND,
+    P_SENSOR_FVAL,
+    P_SENSOR_GAIN,
+    P_SENSOR_GAP0,
+    P_SENSOR_HELD,
+    P_SENSOR_NOISE,
+    P_SENSOR_OFFSET,
+    P_SENSOR_RANGE,
+    SENS,
+    VEL,
 )
 from sim_plant.rng import gaussian
 from sim_plant.scenario import apply_due_events

@@ -5,9 +5,9 @@ import sys
 import numpy as np
 import pytest
 
+from hal.backends import make_card
 from maglevd.config.loader import defaults
 from maglevd.rt.cycle import run_lockstep
-from hal.backends import make_card
 from maglevd.rt.wiring import make_loop
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -10,7 +10,12 @@ import pytest
 from maglevd.config.loader import ConfigError, defaults, load
 from maglevd.controllers import adaptive
 from maglevd.controllers.adaptive_law import (
-    EST_DA, EST_DB, EST_DC, EST_V, N_EST, adaptive_law,
+    EST_DA,
+    EST_DB,
+    EST_DC,
+    EST_V,
+    N_EST,
+    adaptive_law,
 )
 from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.registry import make_arrays

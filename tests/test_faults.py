@@ -7,10 +7,10 @@ import os
 import numpy as np
 import pytest
 
+from hal.channels import ChannelMap
+from hal.sim_card import WATCHDOG, WD_TRIPS, SimCard
 from maglevd.config.loader import defaults, load
 from maglevd.tools.offline_sim import run_sim
-from hal.channels import ChannelMap
-from hal.sim_card import SimCard, WATCHDOG, WD_TRIPS
 from tests.conftest import REPO
 from tests.mcap_read import read_log
 

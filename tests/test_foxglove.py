@@ -7,7 +7,7 @@ import pytest
 websocket = pytest.importorskip("websocket")
 pytest.importorskip("foxglove")
 
-from maglevd.net.foxglove_bridge import FoxgloveBridge   # noqa: E402
+from maglevd.net.foxglove_bridge import FoxgloveBridge  # noqa: E402
 
 
 def test_bridge_advertises_the_telemetry_and_streams_it():

@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from maglevd.config.loader import ConfigError, apply_override, defaults, load, parse_override
-from maglevd.net.control_server import ControlServer, MAX_REQUEST_BYTES, decode_request
+from maglevd.net.control_server import MAX_REQUEST_BYTES, ControlServer, decode_request
 
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                         HealthCheck.function_scoped_fixture])

@@ -8,15 +8,14 @@ import struct
 
 import numpy as np
 import pytest
-
 from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Chunk, Message, MessageIndex
 from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap_protobuf.decoder import DecoderFactory
 
-from maglevd.log.proto_layout import Field, FixedProtoMessage
 from maglevd.log.mcap_writer import McapLogWriter
+from maglevd.log.proto_layout import Field, FixedProtoMessage
 
 SAMPLE = FixedProtoMessage(
     "maglevd.Sample",

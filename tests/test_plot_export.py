@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import yaml
 
-from maglevd.config.loader import defaults
-from maglevd.tools.export import export_log
-from maglevd.log.reader import Log, LogError
-from maglevd.tools.plot import envelope, plot_log
 from hal.stage_names import DOF_NAMES
+from maglevd.config.loader import defaults
+from maglevd.log.reader import Log, LogError
+from maglevd.tools.export import export_log
+from maglevd.tools.plot import envelope, plot_log
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

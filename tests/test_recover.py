@@ -13,9 +13,8 @@ from mcap.writer import Writer
 
 from maglevd.config.loader import defaults
 from maglevd.log.reader import Log
-from maglevd.tools.offline_sim import run_sim
 from maglevd.log.recover import RecoverError, _seq_decoder, recover_log
-
+from maglevd.tools.offline_sim import run_sim
 from tests.conftest import maglevd
 
 SAMPLE, TRUTH, EVENT = "/maglev/sample", "/sim/truth", "/maglev/event"

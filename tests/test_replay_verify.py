@@ -9,8 +9,8 @@ import zmq
 
 from maglevd.config.loader import defaults
 from maglevd.log.format import EVENT_SCHEMA, FORMAT_VERSION, log_time_ns, sample_message
-from maglevd.log.reader import Log
 from maglevd.log.mcap_writer import McapLogWriter
+from maglevd.log.reader import Log
 from maglevd.tools.offline_sim import run_sim
 from maglevd.tools.replay import replay_log
 from maglevd.tools.verify import verify_log

@@ -10,9 +10,10 @@ import msgpack
 import pytest
 import zmq
 
+from hal.stage_names import COIL_NAMES as COILS
+from hal.stage_names import DOF_NAMES as DOFS
 from maglevd.tools import watch
 from maglevd.tools.watch import render, run_watch
-from hal.stage_names import COIL_NAMES as COILS, DOF_NAMES as DOFS
 
 ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
 

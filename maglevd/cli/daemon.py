@@ -4,7 +4,12 @@ import os
 import sys
 
 from maglevd.cli.common import (
-    add_client_options, ask, check_output_path, command, fail, runtime,
+    add_client_options,
+    ask,
+    check_output_path,
+    command,
+    fail,
+    runtime,
 )
 from maglevd.config.loader import ConfigError, load
 

@@ -61,8 +61,8 @@ def cmd_plot(args):
 
 
 def cmd_export(args):
-    from maglevd.tools.export import export_log
     from maglevd.log.reader import LogError
+    from maglevd.tools.export import export_log
     out = args.output or os.path.splitext(args.file)[0] + "." + args.format
     try:
         r = export_log(args.file, out, args.format)

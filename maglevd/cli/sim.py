@@ -19,7 +19,7 @@ def cmd_sim(args):
         check_output_path(args.out)
     except ConfigError as e:
         return fail(e)
-    from maglevd.tools.offline_sim import run_sim   # numba import only once the input is known good
+    from maglevd.tools.offline_sim import run_sim  # numba import only once the input is known good
     interrupt_on_sigterm()
     result = run_sim(config, args.duration, args.out, progress=not args.quiet)
     speed = result.sim_seconds / result.wall_seconds if result.wall_seconds > 0 else float("inf")

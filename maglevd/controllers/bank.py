@@ -23,7 +23,6 @@ from maglevd.controllers.layout import COMMON_STATE
 from maglevd.controllers.registry import make_arrays
 from maglevd.controllers.table import CONTROLLERS, index_of
 
-
 MAX_CONTROLLERS = 8
 ACTIVE, PENDING = 0, 1
 _G, _S = [2], [1]

@@ -5,8 +5,17 @@ The design defaults come from the generated default_gains.py; the choices of
 """
 from hal.stage_names import DOF_NAMES, dof_unit
 from maglevd.config.param import Param, _pos
-from maglevd.controllers.default_gains import (ADAPTIVE_INITIAL, NAIVE_KD, NAIVE_KI, NAIVE_KP, NOMINAL_L, NOMINAL_R,
-                                               PID_KD, PID_KI, PID_KP)
+from maglevd.controllers.default_gains import (
+                                               ADAPTIVE_INITIAL,
+                                               NAIVE_KD,
+                                               NAIVE_KI,
+                                               NAIVE_KP,
+                                               NOMINAL_L,
+                                               NOMINAL_R,
+                                               PID_KD,
+                                               PID_KI,
+                                               PID_KP,
+)
 from maglevd.controllers.table import choices
 
 ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), see the issue notes

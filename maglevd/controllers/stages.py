@@ -7,7 +7,8 @@
 from numba import njit
 
 from maglevd.controllers.current_loop import current_loops
-from maglevd.controllers.layout import COMMON_GAINS as G, COMMON_STATE as S
+from maglevd.controllers.layout import COMMON_GAINS as G
+from maglevd.controllers.layout import COMMON_STATE as S
 from maglevd.controllers.reference import reference
 from maglevd.controllers.velocity_filter import velocity_step
 from maglevd.rt.kinematics import currents_from_modal

@@ -18,9 +18,9 @@ the derived plant parameters; the config is also attached as config.yaml.
 """
 import numpy as np
 
+from hal.stage_names import DOF_NAMES
 from maglevd.log.proto_layout import Field, FixedProtoMessage
 from maglevd.rt.array_layout import ArrayLayout
-from hal.stage_names import DOF_NAMES
 
 FORMAT_VERSION = "1"
 

@@ -13,8 +13,8 @@ import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from maglevd.config.loader import read_yaml
 from hal.backends import card_class
+from maglevd.config.loader import read_yaml
 from maglevd.controllers.registry import controller_entry
 from maglevd.log.format import TIMING_MESSAGE, aux_message, controller_message, controller_topic, sample_message
 

@@ -17,8 +17,18 @@ import numpy as np
 
 from maglevd import __version__
 from maglevd.log.format import (
-    EVENT_SCHEMA, FORMAT_VERSION, TIMING_MESSAGE, aux_columns, aux_message, controller_columns, controller_message,
-    controller_topic, log_time_ns, sample_columns, sample_message, timing_columns,
+    EVENT_SCHEMA,
+    FORMAT_VERSION,
+    TIMING_MESSAGE,
+    aux_columns,
+    aux_message,
+    controller_columns,
+    controller_message,
+    controller_topic,
+    log_time_ns,
+    sample_columns,
+    sample_message,
+    timing_columns,
 )
 from maglevd.log.mcap_writer import McapLogWriter
 

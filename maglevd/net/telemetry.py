@@ -13,8 +13,9 @@ import time
 import msgpack
 import zmq
 
-from maglevd.controllers.layout import COMMON_STATE
+from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
+from maglevd.controllers.layout import COMMON_STATE
 
 S_REF, S_I_CMD = COMMON_STATE.offset("ref"), COMMON_STATE.offset("i_cmd")
 
@@ -60,7 +61,7 @@ class TelemetryPublisher(threading.Thread):
         self.endpoint = self.sock.getsockopt_string(zmq.LAST_ENDPOINT)
         self.ring, self.layout, self.status = ring, layout, status
         self.step = max(1, int(round(rate_hz / tel["rate_hz"])))
-        self.dac_lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
+        self.dac_lsb = ChannelMap.from_config(config["hal"]).dac_lsb_v
         self.controller_offsets = controller_offsets     # bank index -> offset of its state in ctrl
         self.status_fn = status_fn
         self.bridge = bridge                             # maglevd.net.foxglove_bridge, or None

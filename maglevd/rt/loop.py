@@ -13,17 +13,48 @@ card's safe output is driven before returning.
 """
 from numba import njit
 
-from maglevd.rt.cycle import control_cycle
+from hal.rt_clock import monotonic_ns, sleep_until_ns
 from maglevd.controllers.bank import ACTIVE, G_BOUNDS, PENDING
+from maglevd.rt.cycle import control_cycle
+from maglevd.rt.shared import (
+    APPLIED,
+    APPLIED_SAMPLE,
+    ARMED,
+    CMD_GAINS,
+    CMD_RESET,
+    CMD_SWITCH,
+    CONSECUTIVE,
+    CYCLES,
+    EXEC_MAX,
+    FAULT,
+    FAULT_CODE,
+    LAST_WAKE_NS,
+    LATE_MAX,
+    MB_DATA,
+    MB_INDEX,
+    MB_KIND,
+    MB_LEN,
+    MB_SEQ,
+    N_BINS,
+    OVERRUNS,
+    P_FAULT_AFTER,
+    P_GRACE,
+    P_MAX_CYCLES,
+    P_PERIOD_NS,
+    P_POLICY,
+    P_SPIN_NS,
+    POLICY_SKIP,
+    RESET_REFUSED,
+    RUNNING,
+    SKIPPED,
+    STATE,
+    STOP_REQUEST,
+    STOPPED,
+    STOPPING,
+    T0_NS,
+)
 from maglevd.safety import faults
 from maglevd.safety.monitor import L_REARM, latch, try_reset
-from hal.rt_clock import monotonic_ns, sleep_until_ns
-from maglevd.rt.shared import (
-    APPLIED, APPLIED_SAMPLE, ARMED, CMD_GAINS, CMD_RESET, CMD_SWITCH, CONSECUTIVE, RESET_REFUSED, CYCLES, EXEC_MAX, FAULT, FAULT_CODE,
-    LAST_WAKE_NS, LATE_MAX, MB_DATA, MB_INDEX, MB_KIND, MB_LEN, MB_SEQ, N_BINS, OVERRUNS,
-    P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES, P_PERIOD_NS, P_POLICY, P_SPIN_NS, POLICY_SKIP, RUNNING, SKIPPED,
-    STATE, STOP_REQUEST, STOPPED, STOPPING, T0_NS,
-)
 
 
 @njit(nogil=True)

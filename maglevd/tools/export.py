@@ -21,10 +21,10 @@ import secrets
 
 import numpy as np
 
+from hal.stage_names import DOF_NAMES
 from maglevd.log.format import TIMING_MESSAGE
 from maglevd.log.reader import Log, LogError
 from maglevd.tools.output_path import check_output_path
-from hal.stage_names import DOF_NAMES
 
 FORMATS = ("csv", "parquet")
 BLOCK_ROWS = 50_000

@@ -20,11 +20,12 @@ import os
 
 import numpy as np
 
+from hal.channels import ChannelMap
+from hal.stage_names import COIL_NAMES, DOF_NAMES
+from maglevd.log.reader import Log, LogError
 from maglevd.tools.export import atomic_output, timing_columns
 from maglevd.tools.output_path import check_output_path
-from maglevd.log.reader import Log, LogError
 from maglevd.tools.report import analyse
-from hal.stage_names import COIL_NAMES, DOF_NAMES
 
 MAX_POINTS = 5000                   # per drawn line
 ANGLES = ("theta", "phi", "psi")
@@ -126,7 +127,7 @@ def _draw(fig, path, sample, true_pose, ctrl, timing, config, rate, rep, truth):
 
     ax = ax_of["dac"]
     hal = config["hal"]
-    lsb_v = hal["dac_range_v"] / 2 ** (hal["dac_bits"] - 1)
+    lsb_v = ChannelMap.from_config(hal).dac_lsb_v
     clamp = config["controller"]["current_loop"]["clamp_v"]
     dac_names = hal.get("dac_names") or COIL_NAMES
     for c in range(sample["dac"].shape[1]):

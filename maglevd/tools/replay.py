@@ -11,11 +11,11 @@ import msgpack
 import numpy as np
 import zmq
 
-from maglevd.controllers.layout import COMMON_STATE
+from hal.channels import ChannelMap
 from hal.stage_names import DOF_NAMES
 from maglevd.log.reader import Log
-from maglevd.tools.progress import Progress
 from maglevd.net.telemetry import sample_payload
+from maglevd.tools.progress import Progress
 
 TOPICS = ("maglev/sample", "maglev/status")
 
@@ -34,7 +34,7 @@ def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait
     n = len(s["t"])
     endpoint = endpoint or config["telemetry"]["endpoint"]
     step = max(1, int(round(log_rate / (rate_hz or config["telemetry"]["rate_hz"]))))
-    lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
+    lsb = ChannelMap.from_config(config["hal"]).dac_lsb_v
     pose = np.stack([s[k] for k in DOF_NAMES], axis=1)
     zeros = np.zeros((n, 5))
     ref = ctrl["ref"] if ctrl is not None and "ref" in ctrl and len(ctrl["ref"]) == n else zeros
@@ -95,4 +95,4 @@ def replay_log(path, speed=1.0, topics=TOPICS, endpoint=None, rate_hz=None, wait
     return {"samples": n, "published": published, "seconds": time.perf_counter() - t_wall0}
 
 
-__all__ = ["replay_log", "TOPICS", "COMMON_STATE"]
+__all__ = ["replay_log", "TOPICS"]

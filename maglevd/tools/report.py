@@ -5,9 +5,10 @@ import json
 
 import numpy as np
 
-from maglevd.tools import metrics
-from maglevd.log.reader import Log
+from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
+from maglevd.log.reader import Log
+from maglevd.tools import metrics
 
 ANGLES = ("theta", "phi", "psi")
 
@@ -45,9 +46,9 @@ def analyse(path, truth=False, steady_fraction=0.25):
             "resolution_rms": resolution,
             "steady_mean": float(np.mean(e[steady])),
         }
-    dac_v = sample["dac"] * config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
+    lsb = ChannelMap.from_config(config["hal"]).dac_lsb_v
+    dac_v = sample["dac"] * lsb
     clamp = config["controller"]["current_loop"]["clamp_v"]
-    lsb = config["hal"]["dac_range_v"] / 2 ** (config["hal"]["dac_bits"] - 1)
     for c, name in enumerate(COIL_NAMES):
         out["coils"][name] = {"peak_current_A": float(np.max(np.abs(sample["i"][:, c]))),
                               "peak_voltage_V": float(np.max(np.abs(dac_v[:, c]))),
