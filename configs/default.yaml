@@ -1,11 +1,12 @@
-# maglevd default configuration: the simulated stage at 20 kHz, open loop.
+# maglevd default configuration: the simulated stage at 20 kHz under the adaptive
+# controller (paper 000), levitating.  Open loop is configs/open_loop.yaml.
 # Every key and its default is listed by `maglevd config --config configs/default.yaml`;
 # units are SI unless the key names them (rate_hz, range_v).
 loop:
   rate_hz: 20000
 
 controller:
-  type: none            # none: 0 V on every coil (open loop, the carrier falls); pid or adaptive levitate
+  type: adaptive        # adaptive or pid levitate; none (0 V on every coil, the carrier falls) only explicitly
 
 hal:
   backend: sim

@@ -84,7 +84,8 @@ def logger_capacity(width, seconds=3.0):
         log = SampleLog(os.path.join(d, "cap.mcap"), layout, loop.channels, 20000.0, SimCard, loop.logged, 0, True)
         n, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            rows = block.copy()
+            rows = log.block()                  # the daemon's preallocated blocks
+            rows[:] = block
             rows[:, 0] = (n + np.arange(2000)) / 20000.0
             rows[:, 1] = n + np.arange(2000)
             log.submit(rows)

@@ -9,9 +9,19 @@ import numpy as np
 from numba import njit
 
 
+_GOLDEN = 0x9E3779B97F4A7C15
+_U64 = (1 << 64) - 1
+
+
 def new_rng(seed):
-    """A generator state array for an integer seed."""
-    return np.array([np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(1)], dtype=np.uint64)
+    """A generator state array for an integer seed in [0, 2**64).
+
+    seed * golden + 1 wrapped to 64 bits, in exact Python integers (no numpy
+    overflow warning; the same state numpy's uint64 wrap-around gave)."""
+    seed = int(seed)
+    if not 0 <= seed <= _U64:
+        raise ValueError(f"seed must be in [0, 2**64), got {seed}")
+    return np.array([(seed * _GOLDEN + 1) & _U64], dtype=np.uint64)
 
 
 @njit(cache=True, nogil=True)

@@ -66,7 +66,7 @@ SECTIONS = {
     },
     "sim": {
         "substeps": Param(2, "int", "", "RK4 steps per loop period", min=1, max=64),
-        "seed": Param(0, "int", "", "noise seed", min=0),
+        "seed": Param(0, "int", "", "noise seed", min=0, max=2**64 - 1),
         "events": Param([], "events", "", "scenario events: {t, kind, channel, value, duration}"),
     },
 }

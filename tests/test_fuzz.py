@@ -1,15 +1,19 @@
 """Property-based fuzzing (hypothesis) of the config loader and the control protocol:
 whatever comes in, a validated result or a clear error, never a crash or a hang."""
 import math
+import os
 
 import msgpack
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from maglevd.config.loader import ConfigError, apply_override, defaults, load, parse_override
 from maglevd.net.control_server import MAX_REQUEST_BYTES, ControlServer, decode_request
+from tests.conftest import REPO
 
+DEFAULT_YAML = os.path.join(REPO, "configs", "default.yaml")
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                         HealthCheck.function_scoped_fixture])
 scalars = st.none() | st.booleans() | st.integers(-10**12, 10**12) | st.floats(allow_nan=True) | st.text(max_size=20)
@@ -53,6 +57,33 @@ def test_arbitrary_yaml_text_never_crashes_the_loader(tmp_path, text):
         load(str(path))
     except ConfigError as e:
         assert str(path) in str(e)
+
+
+@FUZZ
+@given(st.lists(st.sampled_from(["", "   ", "# a comment", "    # indented comment", "#"]), max_size=8))
+def test_a_file_with_nothing_but_blanks_and_comments_is_refused_as_empty(tmp_path, lines):
+    path = tmp_path / "empty.yaml"
+    path.write_text("\n".join(lines))
+    with pytest.raises(ConfigError, match="empty configuration") as e:
+        load(str(path))
+    assert str(path) in str(e.value)
+
+
+def test_every_truncation_of_the_default_config_loads_or_names_the_file(tmp_path):
+    path = tmp_path / "cut.yaml"
+    with open(DEFAULT_YAML, encoding="utf-8") as f:
+        text = f.read()
+    first_key = text.index("\nloop:") + 1
+    for n in range(len(text)):
+        path.write_text(text[:n])
+        try:
+            load(str(path))
+        except ConfigError as e:
+            assert str(path) in str(e)
+            if n <= first_key:                            # nothing but the header comments
+                assert "empty configuration" in str(e)
+        else:
+            assert n > first_key
 
 
 @FUZZ

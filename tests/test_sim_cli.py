@@ -12,11 +12,12 @@ from tests.conftest import REPO, maglevd
 from tests.mcap_read import raw_payloads, read_log, stream_messages, summary
 
 DEFAULT = os.path.join(REPO, "configs", "default.yaml")
+OPEN_LOOP = os.path.join(REPO, "configs", "open_loop.yaml")
 
 
 def test_sim_logs_every_sample_with_consecutive_seq(tmp_path):
     out = tmp_path / "run.mcap"
-    r = maglevd("sim", "--config", DEFAULT, "--duration", "0.25", "--out", str(out), "--set", "loop.rate_hz=10000")
+    r = maglevd("sim", "--config", OPEN_LOOP, "--duration", "0.25", "--out", str(out), "--set", "loop.rate_hz=10000")
     assert r.returncode == 0, r.stderr
     samples = read_log(out, "/maglev/sample")
     truth = read_log(out, "/sim/truth")
@@ -52,6 +53,48 @@ def test_same_seed_gives_identical_samples_and_another_seed_does_not(tmp_path):
     assert logs[0] != logs[2]
 
 
+@pytest.mark.parametrize("seed", [0, 7, 2**63])
+def test_seeding_prints_no_overflow_warning(tmp_path, seed):
+    out = tmp_path / "run.mcap"
+    env = {**os.environ, "PYTHONWARNINGS": "error::RuntimeWarning"}
+    r = maglevd("sim", "--config", DEFAULT, "--duration", "0.01", "--out", str(out), "--seed", str(seed), "--quiet",
+                env=env)
+    assert r.returncode == 0, r.stderr
+    assert "Warning" not in r.stderr, r.stderr
+
+
+def test_a_seed_gives_the_same_noise_sequence_as_ever():
+    from sim_plant.rng import new_rng, next_u64
+    # the state numpy's uint64 wrap-around gave, and the first outputs logs have always had
+    for seed in (0, 1, 7, 2**32, 2**63 - 1, 2**63, 2**64 - 1):
+        assert int(new_rng(seed)[0]) == (seed * 0x9E3779B97F4A7C15 + 1) % 2**64
+    state = new_rng(7)
+    assert [int(next_u64(state)) for _ in range(3)] == [9648886400068060533, 5266705631892356520,
+                                                        14646652180046636950]
+    with pytest.raises(ValueError):
+        new_rng(2**64)
+
+
+@pytest.mark.parametrize("args,option", [(["--controller", "pidd"], "--controller"), (["--seed", "-1"], "--seed")])
+def test_a_bad_option_is_reported_as_the_option_typed(tmp_path, args, option):
+    out = tmp_path / "out.mcap"
+    r = maglevd("sim", "--config", DEFAULT, "--duration", "0.1", "--out", str(out), *args)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith(f"maglevd: error: {option}: ") and "--set" not in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_an_existing_output_is_refused_unless_forced(tmp_path):
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"precious")
+    r = maglevd("sim", "--config", DEFAULT, "--duration", "0.01", "--out", str(out), "--quiet")
+    assert r.returncode == 2 and str(out) in r.stderr and "--force" in r.stderr, r.stderr
+    assert out.read_bytes() == b"precious"
+    r = maglevd("sim", "--config", DEFAULT, "--duration", "0.01", "--out", str(out), "--quiet", "--force")
+    assert r.returncode == 0, r.stderr
+    assert len(read_log(out, "/maglev/sample")) == 200
+
+
 BAD = [
     ("plant:\n  paylod_mass: 0.1\n", "plant.paylod_mass"),
     ("plant:\n  payload_mass: heavy\n", "plant.payload_mass"),
@@ -61,6 +104,10 @@ BAD = [
     ("controller:\n  type: magic\n", "controller.type"),
     ("sim:\n  events: [{t: 0.1, kind: teleport, value: 1}]\n", "sim.events[0].kind"),
     ("plant: [1, 2\n", "invalid YAML"),
+    ("", "empty configuration"),
+    ("# only a comment\n\n   \n", "empty configuration"),
+    ("plant:\n  initial: {X: 1", "invalid YAML at line 2"),          # truncated mid-mapping
+    ("plant:\n  payload_ma", "plant: expected a mapping"),            # truncated mid-key
 ]
 
 
@@ -133,3 +180,15 @@ def test_after_kill_9_the_complete_chunks_stay_readable(tmp_path):
     assert len(messages) % 2000 == 0                   # whole chunks only, nothing half-read
     seqs = [m.sequence for m in messages]
     assert seqs == list(range(len(seqs)))
+
+
+def test_the_default_config_levitates(tmp_path):
+    """configs/default.yaml (what install_service.sh installs) holds the carrier without a fault."""
+    out = tmp_path / "default.mcap"
+    r = maglevd("sim", "--config", DEFAULT, "--duration", "0.5", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    events = read_log(out, "/maglev/event")
+    assert [e["kind"] for e in events] == ["start", "stop"], events
+    truth = read_log(out, "/sim/truth")
+    late = truth[len(truth) // 2:]
+    assert max(abs(m.X) for m in late) < 20e-6 and max(abs(m.Z) for m in late) < 20e-6

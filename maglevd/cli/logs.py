@@ -1,13 +1,46 @@
-"""Commands on recorded logs: replay (and --verify), report, plot, export, recover."""
+"""Commands on recorded logs: replay (and --verify), report, plot, export, recover.
+
+Like the daemon, which never overwrites a log, plot, export and recover refuse
+an output file that exists unless --force is given.
+"""
 import math
 import os
 import sys
 
 from maglevd.cli.common import EXIT_INTERRUPTED, fail
 
+EXIT_BROKEN_PIPE = 141          # 128 + SIGPIPE: what a shell reports for a writer whose reader left
+
+
+def refuse_existing(out, source, force):
+    """The exit status of refusing to overwrite `out`, or None to go on: it does not
+    exist, --force was given, or it is something the tool refuses itself (a directory,
+    the input file)."""
+    if force or not os.path.lexists(out) or os.path.isdir(out):
+        return None
+    if os.path.exists(source) and os.path.exists(out) and os.path.samefile(source, out):
+        return None
+    return fail(f"{out}: exists; not overwritten (--force overwrites it)")
+
+
+def print_to_pipe(text):
+    """Print text to stdout; a reader that goes away (`| head`) ends the output quietly.
+    Returns 0, or EXIT_BROKEN_PIPE."""
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # Python flushes stdout again at exit: send that to /dev/null, not to a traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+    return 0
+
 
 def cmd_replay(args):
     from maglevd.log.reader import LogError
+    refused = refuse_existing(args.plot, args.file, args.force) if args.plot else None
+    if refused is not None:
+        return refused
     try:
         if args.verify:
             from maglevd.tools.verify import verify_log
@@ -46,13 +79,15 @@ def cmd_report(args):
         rep = analyse(args.file, truth=args.truth, steady_fraction=args.steady_fraction)
     except (LogError, ValueError) as e:
         return fail(e)
-    print(report_json(rep) if args.json else format_text(rep))
-    return 0
+    return print_to_pipe(report_json(rep) if args.json else format_text(rep))
 
 
 def cmd_plot(args):
     from maglevd.log.reader import LogError
     from maglevd.tools.plot import plot_log
+    refused = refuse_existing(args.output, args.file, args.force)
+    if refused is not None:
+        return refused
     try:
         print(f"maglevd plot: {plot_log(args.file, args.output, truth=args.truth)}")
     except (LogError, ValueError) as e:
@@ -64,6 +99,9 @@ def cmd_export(args):
     from maglevd.log.reader import LogError
     from maglevd.tools.export import export_log
     out = args.output or os.path.splitext(args.file)[0] + "." + args.format
+    refused = refuse_existing(out, args.file, args.force)
+    if refused is not None:
+        return refused
     try:
         r = export_log(args.file, out, args.format)
     except (LogError, ValueError, RuntimeError) as e:
@@ -74,6 +112,9 @@ def cmd_export(args):
 
 def cmd_recover(args):
     from maglevd.log.recover import RecoverError, recover_log
+    refused = refuse_existing(args.output, args.file, args.force)
+    if refused is not None:
+        return refused
     try:
         r = recover_log(args.file, args.output)
     except RecoverError as e:
@@ -95,6 +136,7 @@ def register(sub):
     p.add_argument("--verify", action="store_true", help="re-run the controller on the logged ADC codes and "
                    "check the DAC codes are bit-identical")
     p.add_argument("--plot", metavar="OUT.png", help="write the plot instead of publishing")
+    p.add_argument("--force", action="store_true", help="overwrite --plot's file if it exists")
     p.add_argument("--foxglove", type=int, metavar="PORT", help="also serve a Foxglove WebSocket on 127.0.0.1:PORT")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_replay)
@@ -108,13 +150,16 @@ def register(sub):
     p.add_argument("file")
     p.add_argument("-o", "--output", required=True, help="PNG file")
     p.add_argument("--truth", action="store_true", help="figures from the simulator's true pose")
+    p.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
     p.set_defaults(func=cmd_plot)
     p = sub.add_parser("export", help="a log as a table: csv or parquet")
     p.add_argument("file")
     p.add_argument("--format", choices=("csv", "parquet"), default="csv")
     p.add_argument("-o", "--output", help="default: the log's name with the format's extension")
+    p.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("recover", help="rebuild a log cut off by a crash from its complete chunks")
     p.add_argument("file")
     p.add_argument("-o", "--output", required=True)
+    p.add_argument("--force", action="store_true", help="overwrite the output file if it exists")
     p.set_defaults(func=cmd_recover)

@@ -1,22 +1,24 @@
 """`maglevd sim` and `maglevd config`: the simulated stage in lockstep, and the effective configuration."""
 import math
+import os
 import sys
 
 from maglevd.cli.common import EXIT_INTERRUPTED, check_output_path, fail, interrupt_on_sigterm
-from maglevd.config.loader import ConfigError, load
+from maglevd.config.loader import ConfigError, apply_override, load
 
 
 def cmd_sim(args):
-    overrides = list(args.set or [])
-    if args.controller is not None:
-        overrides.append(f"controller.type={args.controller}")
-    if args.seed is not None:
-        overrides.append(f"sim.seed={args.seed}")
     try:
-        config = load(args.config, overrides)
+        config = load(args.config, args.set or [])
+        if args.controller is not None:
+            apply_override(config, "controller.type", args.controller, "--controller")
+        if args.seed is not None:
+            apply_override(config, "sim.seed", args.seed, "--seed")
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ConfigError(f"--duration: must be a positive number of seconds, got {args.duration}")
         check_output_path(args.out)
+        if os.path.exists(args.out) and not args.force:
+            raise ConfigError(f"--out {args.out}: already exists; --force overwrites it")
     except ConfigError as e:
         return fail(e)
     from maglevd.tools.offline_sim import run_sim  # numba import only once the input is known good
@@ -48,9 +50,10 @@ def register(sub):
     p.add_argument("--controller", help="controller.type (none, ...)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key (repeatable)")
     p.add_argument("--seed", type=int, help="sim.seed")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sim)
     p = sub.add_parser("config", help="print the effective configuration (defaults + file + --set), validated")
-    p.add_argument("--config", required=True)
-    p.add_argument("--set", action="append", metavar="KEY=VALUE")
+    p.add_argument("--config", help="YAML configuration file (default: none, the defaults)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config key (repeatable)")
     p.set_defaults(func=cmd_config)

@@ -185,9 +185,8 @@ def apply_override(config, key, value, source):
             schema, node = schema[part], node[part]
 
 
-def load(path, overrides=()):
-    """The validated configuration from a YAML file and --set overrides."""
-    config = defaults()
+def _read_file(path):
+    """The mapping in a YAML file, or ConfigError naming the file."""
     source = str(path)
     try:
         with open(path, encoding="utf-8") as f:
@@ -199,9 +198,20 @@ def load(path, overrides=()):
     try:
         user = read_yaml(text)
     except yaml.YAMLError as e:
-        raise ConfigError(f"{source}: invalid YAML: {e}") from None
-    if user is not None:
-        _merge(config, user, SCHEMA, source)
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(f"{source}: invalid YAML{where}: {getattr(e, 'problem', None) or e}") from None
+    if user is None:
+        raise ConfigError(f"{source}: empty configuration; expected settings such as 'loop:' "
+                          "(write {} to run on the defaults)")
+    return user
+
+
+def load(path=None, overrides=()):
+    """The validated configuration from a YAML file (none: the defaults) and --set overrides."""
+    config = defaults()
+    if path is not None:
+        _merge(config, _read_file(path), SCHEMA, str(path))
     for text in overrides:
         key, value = parse_override(text)
         apply_override(config, key, value, f"--set {key}")

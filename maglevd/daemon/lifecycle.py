@@ -28,6 +28,7 @@ from maglevd.daemon.control_api import ControlApi
 from maglevd.daemon.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
 from maglevd.daemon.status import telemetry_status
 from maglevd.log.drain import LogDrain
+from maglevd.log.retention import LogLimits
 from maglevd.log.sample_log import SampleLog
 from maglevd.net.control_server import ControlServer
 from maglevd.net.telemetry import TelemetryPublisher, check_endpoint
@@ -97,8 +98,10 @@ class Daemon:
         return time.perf_counter() - t0
 
     def _claim_host(self):
-        """mlockall and the kernel's RT throttling, each reported as granted or refused."""
+        """malloc thresholds, mlockall and the kernel's RT throttling, each reported
+        as granted or refused."""
         d = self.config["daemon"]
+        self.features["malloc"] = rt_host.tune_malloc()
         if d["lock_memory"]:
             self.features["mlockall"] = rt_host.lock_memory()
         if d["rt_throttling"] == "disable":
@@ -112,8 +115,7 @@ class Daemon:
         self.card.open()
         self.loop = make_loop(self.config, self.card, live_switch=True)
         cap = int(self.config["daemon"]["ring_seconds"] * self.rate)
-        self.ring = np.zeros((cap, self.loop.layout.width))
-        self.ring[:, 1] = -1                       # no row is valid before it is written
+        self.ring = sh.new_ring(cap, self.loop.layout.width)
         self.status, self.timing = sh.new_status(), sh.new_timing()
         self.mailbox = sh.new_mailbox(bank.G_END)
         max_cycles = int(round(self.duration_s * self.rate)) if self.duration_s else 0
@@ -134,7 +136,8 @@ class Daemon:
     def _open_log(self, part):
         log = SampleLog(self._log_file_name(part), self.loop.layout, self.card.channels, self.rate, card=self.card,
                         controllers=self.loop.logged, active_col=0, with_timing=True,
-                        compression=self.config["log"]["compression"])
+                        compression=self.config["log"]["compression"],
+                        block_rows=self.config["log"]["chunk_samples"])
         derived = getattr(self.card, "derived", None) or {}
         log.add_config(yaml.safe_dump(self.config, sort_keys=False),
                        {k: f"{v:.9g} {u}  ({how})" for k, (v, u, how) in derived.items()})
@@ -146,7 +149,7 @@ class Daemon:
         """Logger, control server and telemetry (and Foxglove), all before the loop."""
         lg = self.config["log"]
         self.drain = LogDrain(self._open_log, self.ring, self.status, self.loop.safety[1], lg["chunk_samples"],
-                              int(lg["rotate_mb"] * 1e6), lg["rotate_s"])
+                              int(lg["rotate_mb"] * 1e6), lg["rotate_s"], LogLimits.from_config(self.log_path, lg))
         self.drain.event("config", {"warm_up_s": round(self._compile_s, 3), "controller": NAMES[self.active_index()]})
         self.context = zmq.Context()
         self.control = ControlServer(self.context, self.control_endpoint, ControlApi(self))

@@ -11,6 +11,28 @@ import os
 MCL_CURRENT, MCL_FUTURE = 1, 2
 
 
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD, M_ARENA_MAX = -1, -3, -8       # glibc mallopt parameters
+MMAP_THRESHOLD_BYTES = 128 * 1024
+
+
+def tune_malloc():
+    """Make every allocation over 128 KiB its own mmap, returned to the system by
+    munmap when freed.  glibc otherwise raises its mmap threshold as large blocks
+    are freed (up to 32 MiB) and serves the logger's temporary arrays from its
+    arenas, returning freed pages with madvise(MADV_DONTNEED) -- which does
+    nothing to pages locked by mlockall(MCL_FUTURE), so every peak stays
+    resident for good.  Fixing the threshold also stops glibc from adjusting it;
+    two arenas are enough for a loop thread and a few Python threads."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        ok = all(libc.mallopt(p, v) == 1 for p, v in ((M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES),
+                                                       (M_TRIM_THRESHOLD, 4 * MMAP_THRESHOLD_BYTES),
+                                                       (M_ARENA_MAX, 2)))
+    except (OSError, AttributeError):
+        return "refused: no glibc mallopt"
+    return f"granted (mmap above {MMAP_THRESHOLD_BYTES // 1024} KiB, 2 arenas)" if ok else "refused: mallopt"
+
+
 def lock_memory():
     libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
     if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:

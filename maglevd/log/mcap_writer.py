@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import struct
+import tempfile
 import zlib
 from dataclasses import dataclass, field
 
@@ -110,9 +111,10 @@ class McapLogWriter:
         self._schemas: dict[int, Schema] = {}
         self._schema_ids: dict[tuple[str, str, bytes], int] = {}
         self._chans: dict[int, _Chan] = {}
-        # ChunkIndex records, serialised as they are made: a long log keeps ~150 bytes
-        # per chunk for its summary instead of a record object and its dict
-        self._chunk_index_bytes = bytearray()
+        # ChunkIndex records, serialised as they are made and spilled to an unlinked
+        # file beside the log (not /tmp, which may be RAM): a long log keeps none of
+        # its summary in memory until close()
+        self._chunk_index_spill = tempfile.TemporaryFile(dir=os.path.dirname(os.path.abspath(path)) or ".")
         self._chunk_count = 0
         self._metadata_indexes: list[MetadataIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
@@ -287,7 +289,7 @@ class McapLogWriter:
             chunk_length=chunk_len, message_index_offsets=offsets,
             message_index_length=self._pos - idx_start, compression=self._compression,
             compressed_size=len(payload), uncompressed_size=len(data)).write(rb)
-        self._chunk_index_bytes += rb.end()
+        self._chunk_index_spill.write(rb.end())
         self._chunk_count += 1
         self._stats.see(start, end, n_messages)
         self.messages_written += n_messages
@@ -339,6 +341,8 @@ class McapLogWriter:
             summary_start = self._pos
             rb = RecordBuilder()
             offsets: list[SummaryOffset] = []
+            self._chunk_index_spill.seek(0)
+            chunk_indexes = self._chunk_index_spill.read()
             stats = Statistics(
                 message_count=self._stats.messages,
                 schema_count=len(self._schemas),
@@ -354,7 +358,7 @@ class McapLogWriter:
                 (Opcode.SCHEMA, list(self._schemas.values())),
                 (Opcode.CHANNEL, [c.record for c in self._chans.values()]),
                 (Opcode.STATISTICS, [stats]),
-                (Opcode.CHUNK_INDEX, [bytes(self._chunk_index_bytes)] if self._chunk_count else []),
+                (Opcode.CHUNK_INDEX, [chunk_indexes] if self._chunk_count else []),
                 (Opcode.ATTACHMENT_INDEX, self._attachment_indexes),
                 (Opcode.METADATA_INDEX, self._metadata_indexes),
             ]
@@ -381,6 +385,7 @@ class McapLogWriter:
         finally:
             self._closed = True
             self._f.close()
+            self._chunk_index_spill.close()
 
     def __enter__(self) -> "McapLogWriter":
         return self

@@ -43,10 +43,11 @@ class LoggedController:
 
 class SampleLog:
     def __init__(self, path, layout, channels, rate_hz, card=None, controllers=(), active_col=None,
-                 with_timing=False, compression="zstd", queue_blocks=4):
+                 with_timing=False, compression="zstd", queue_blocks=4, block_rows=2000):
         """card: the card (or its class) whose aux values are logged on its aux topic
         (hal.card), or None; active_col: index within the row's ctrl block of the
-        active controller, or None when there is only one controller."""
+        active controller, or None when there is only one controller; block_rows:
+        rows per preallocated block (one MCAP chunk each, `log.chunk_samples`)."""
         self.layout = layout
         self.rate_hz = rate_hz
         self.path = str(path)
@@ -63,7 +64,14 @@ class SampleLog:
         self.ch_event = self.writer.register_json("/maglev/event", "maglevd.Event", EVENT_SCHEMA)
         self.samples_written = 0
         self._lock = threading.Lock()       # the writer is used by both threads
-        self._queue = queue.Queue(maxsize=queue_blocks)
+        self._queue = queue.Queue(maxsize=queue_blocks + 2)
+        # preallocated blocks, reused: nothing is allocated and freed per block, which
+        # under mlockall would stay resident for good (glibc cannot return locked pages)
+        self.block_rows = block_rows
+        self._pool = [np.zeros((block_rows, layout.width)) for _ in range(queue_blocks + 2)]
+        self._free = queue.Queue()
+        for b in self._pool:
+            self._free.put(b)
         self._error = None
         self._thread = threading.Thread(target=self._run, name="maglevd-log", daemon=True)
         self._thread.start()
@@ -84,24 +92,37 @@ class SampleLog:
                                    {"t": float(t), "kind": kind, "detail": detail})
 
     # -- sample blocks --------------------------------------------------------
-    def submit(self, rows):
-        """Queue a block of rows (the caller must not reuse the array)."""
+    def block(self, timeout=None):
+        """A free preallocated block (block_rows rows) to fill and submit(block, n);
+        None when none is free within timeout (the writer is behind)."""
         self._raise_if_failed()
-        self._queue.put(rows)
+        try:
+            return self._free.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def submit(self, rows, n=None):
+        """Queue the first n rows of `rows` for writing.  A block from block() goes
+        back to the pool once written; any other array must not be reused."""
+        self._raise_if_failed()
+        self._queue.put((rows, rows.shape[0] if n is None else n))
 
     def _run(self):
         while True:
-            rows = self._queue.get()
-            if rows is None:
+            item = self._queue.get()
+            if item is None:
                 return
-            if self._error is not None:
-                continue
+            rows, n = item
             try:
-                for part in self._split_by_controller(rows):
-                    self._write(part)
-                self.samples_written += rows.shape[0]
+                if self._error is None and n:
+                    for part in self._split_by_controller(rows[:n]):
+                        self._write(part)
+                    self.samples_written += n
             except Exception as e:     # re-raised in the submitting thread
                 self._error = e
+            finally:
+                if any(rows is b for b in self._pool):
+                    self._free.put(rows)
 
     def _split_by_controller(self, rows):
         if self.active_col is None or len(self.controllers) <= 1:

@@ -20,8 +20,11 @@ from maglevd.controllers.layout import COMMON_STATE
 S_REF, S_I_CMD = COMMON_STATE.offset("ref"), COMMON_STATE.offset("i_cmd")
 
 
-def check_endpoint(endpoint, allow_remote, what):
-    """Refuse binding anything but loopback or ipc unless the config allows it."""
+def check_endpoint(endpoint, allow_remote, what, allow_key=None):
+    """Refuse binding anything but loopback or ipc unless the config allows it.
+
+    `allow_key` is the config key that allows it, named in the error; by default
+    daemon.allow_remote_control for "daemon.control_endpoint", else `what`.allow_remote."""
     if endpoint.startswith("ipc://") or endpoint.startswith("inproc://"):
         return
     if endpoint.startswith("tcp://"):
@@ -30,8 +33,10 @@ def check_endpoint(endpoint, allow_remote, what):
             return
         if allow_remote:
             return
-        raise ValueError(f"{what} {endpoint}: binds beyond loopback; set {what}.allow_remote: true "
-                         "to expose it (see README: exposing telemetry safely)")
+        if allow_key is None:
+            allow_key = {"daemon.control_endpoint": "daemon.allow_remote_control"}.get(what, f"{what}.allow_remote")
+        raise ValueError(f"{what} {endpoint}: binds beyond loopback; set {allow_key}: true to expose it "
+                         '(see README.md, "The real-time daemon", Security)')
     raise ValueError(f"{what} {endpoint}: expected tcp://host:port or ipc://path")
 
 

@@ -14,6 +14,8 @@ Written by one side, read by the other, never locked:
                              lost samples
   params   int64[N_PARAMS]   Python -> loop, fixed before start
 """
+import mmap
+
 import numpy as np
 
 from maglevd.rt.array_layout import ArrayLayout
@@ -52,6 +54,22 @@ N_PARAMS = PARAMS.size
 POLICY_SKIP, POLICY_CATCH_UP = 0, 1
 
 N_BINS = 2000          # 1 us bins; the last one collects everything beyond
+
+
+def new_ring(rows, width):
+    """The sample ring: float64[rows, width] in its own anonymous mapping, with
+    transparent huge pages off (khugepaged collapsing pages of a 32 MB ring the
+    loop writes into stalls it) and every page touched now, before the loop is
+    armed, so that no page fault happens inside the loop.  seq (column 1) is -1:
+    no row is valid before the loop writes it."""
+    nbytes = max(rows * width * 8, mmap.PAGESIZE)
+    m = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        m.madvise(mmap.MADV_NOHUGEPAGE)
+    ring = np.frombuffer(m, dtype=np.float64, count=rows * width).reshape(rows, width)
+    ring[:] = 0.0
+    ring[:, 1] = -1
+    return ring
 
 
 def new_status():

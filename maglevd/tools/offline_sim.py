@@ -55,7 +55,7 @@ def run_sim(config, duration_s, out_path, progress=True):
     loop = make_loop(config, card)
     read_adc, write_dac, control = loop.kernels
     log = SampleLog(out_path, loop.layout, card.channels, rate, card=card, controllers=loop.logged,
-                    compression=config["log"]["compression"])
+                    compression=config["log"]["compression"], block_rows=block)
     done, interrupted, fault_logged = 0, False, False
     bar = Progress(duration_s) if progress else None
     t_wall = time.perf_counter()
@@ -69,11 +69,11 @@ def run_sim(config, duration_s, out_path, progress=True):
         try:
             while done < n_total:
                 n = min(block, n_total - done)
-                rows = np.empty((n, loop.layout.width))
-                run_lockstep(read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, done,
-                             rows)
-                fault_logged = _log_fault(log, loop, rows, fault_logged)
-                log.submit(rows)
+                rows = log.block()
+                run_lockstep(read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.safety, loop.buf,
+                             rate, done, rows[:n])
+                fault_logged = _log_fault(log, loop, rows[:n], fault_logged)
+                log.submit(rows, n)
                 done += n
                 if bar:
                     bar.update(done / rate)

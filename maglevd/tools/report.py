@@ -1,7 +1,17 @@
 """`maglevd report FILE.mcap`: settling, overshoot, resolution per DOF, peak
 currents and voltages, time at the clamp, and (with an excitation in the run)
-the closed-loop frequency response and its -3 dB bandwidth."""
+the closed-loop frequency response and its -3 dB bandwidth.
+
+The reference is the controllers' logged `ref`, merged across every controller
+topic (maglevd.log.reader.Log.common_state), so a daemon's log with live
+switches, gain changes, faults and resets reads as one run; where no controller
+state was logged (`none` ran) the configured reference stands in.  The report
+also gives how long each controller ran and lists the switch / gains / fault /
+reset events.  In `--json` a figure that does not exist (NaN, inf) is null: the
+output is strict JSON.
+"""
 import json
+import math
 
 import numpy as np
 
@@ -11,6 +21,41 @@ from maglevd.log.reader import Log
 from maglevd.tools import metrics
 
 ANGLES = ("theta", "phi", "psi")
+MARKED = ("switch", "gains", "fault", "reset")       # the events a report lists and a plot marks
+
+
+def marked_events(log):
+    """The switch / gains / fault / reset events of an open Log as {t, kind, detail},
+    detail parsed from its JSON (kept as text when it is not JSON)."""
+    out = []
+    for e in log.events():
+        if e.get("kind") in MARKED:
+            try:
+                detail = json.loads(e.get("detail") or "{}")
+            except ValueError:
+                detail = e.get("detail")
+            out.append({"t": float(e["t"]), "kind": e["kind"], "detail": detail})
+    return out
+
+
+def event_label(e):
+    """A few words for an event of marked_events: "switch -> adaptive", "fault: travel" ..."""
+    d = e["detail"] if isinstance(e["detail"], dict) else {}
+    if e["kind"] == "switch":
+        return f"switch -> {d.get('controller', '?')}"
+    if e["kind"] == "gains":
+        values = d.get("values") or {}
+        return "gains " + ", ".join(f"{k.removeprefix('controller.')}={v}" for k, v in values.items())
+    if e["kind"] == "fault":
+        return f"fault: {d.get('cause', '?')}"
+    return e["kind"]
+
+
+def reference(state, config):
+    """[n, 5] reference per sample: the logged one (Log.common_state's `ref`), the
+    configured controller.reference where no controller state was logged."""
+    ref0 = np.array([config["controller"]["reference"][name] for name in DOF_NAMES])
+    return np.where(np.isnan(state["ref"]), ref0, state["ref"])
 
 
 def analyse(path, truth=False, steady_fraction=0.25):
@@ -18,21 +63,26 @@ def analyse(path, truth=False, steady_fraction=0.25):
     with Log(path) as log:
         sample = log.columns("/maglev/sample")
         pose_src = log.columns("/sim/truth") if truth else sample
-        ctrl = log.columns(log.controller_topic) if log.has(log.controller_topic) else None
+        state = log.common_state(("ref",))
+        events = marked_events(log)
         config, rate = log.config, log.rate_hz
     t = sample["t"]
     if len(t) < 10:
         raise ValueError(f"{path}: only {len(t)} samples, too few to analyse")
+    ref = reference(state, config)
     steady = slice(int(len(t) * (1 - steady_fraction)), len(t))
+    names, first, counts = np.unique(np.where(state["controller"] == "", "none", state["controller"]),
+                                     return_index=True, return_counts=True)
+    ran = sorted(zip(first, names, counts))                  # in the order they first ran
     out = {"file": str(path), "samples": int(len(t)), "duration_s": float(t[-1] - t[0] + 1 / rate),
            "rate_hz": rate, "controller": config["controller"]["type"], "pose_source": "truth" if truth else "measured",
-           "steady_window_s": [float(t[steady.start]), float(t[-1])], "dof": {}, "coils": {}}
+           "steady_window_s": [float(t[steady.start]), float(t[-1])],
+           "controllers_s": {str(n): float(c / rate) for _, n, c in ran},
+           "events": events, "dof": {}, "coils": {}}
     if config["controller"]["type"] == "pid":
         out["partition"] = config["controller"]["partition"]
     for k, name in enumerate(DOF_NAMES):
-        y = pose_src[name]
-        r = ctrl["ref"][:, k] if ctrl is not None else np.zeros_like(y)
-        e = y - r
+        e = pose_src[name] - ref[:, k]
         abs_os, pct_os = metrics.overshoot(e)
         resolution = metrics.rms(e[steady] - np.mean(e[steady]))
         # a DOF that starts within ten times its noise has no transient to measure
@@ -54,10 +104,11 @@ def analyse(path, truth=False, steady_fraction=0.25):
                               "peak_voltage_V": float(np.max(np.abs(dac_v[:, c]))),
                               "time_at_clamp_s": float(np.sum(np.abs(dac_v[:, c]) >= clamp - lsb) / rate)}
     exc = config["controller"]["excitation"]
-    if exc["dof"] != "none" and ctrl is not None:
+    # the response from the samples a controller ran in (it generates the excitation)
+    window = (t >= exc["start"]) & (t <= exc["start"] + exc["duration"]) & ~np.isnan(state["ref"][:, 0])
+    if exc["dof"] != "none" and np.count_nonzero(window) >= 256:
         k = DOF_NAMES.index(exc["dof"])
-        window = (t >= exc["start"]) & (t <= exc["start"] + exc["duration"])
-        f, mag, phase, coh = metrics.frequency_response(ctrl["ref"][window, k], pose_src[exc["dof"]][window], rate)
+        f, mag, phase, coh = metrics.frequency_response(ref[window, k], pose_src[exc["dof"]][window], rate)
         f_lo, f_hi = exc["f0_hz"], exc["f1_hz"] if exc["kind"] == "chirp" else exc["f0_hz"]
         band = (f >= f_lo) & (f <= f_hi)
         out["frequency_response"] = {
@@ -95,8 +146,24 @@ def format_text(rep):
         bw = fr["bandwidth_3db_hz"]
         lines.append(f"closed-loop response on {fr['dof']}: -3 dB bandwidth "
                      f"{'n/a (no crossing in the excited band)' if bw != bw else f'{bw:.1f} Hz'}")
+    if len(rep["controllers_s"]) > 1 or rep["events"]:
+        lines.append("controllers: " + ", ".join(f"{n} {s:.4f} s" for n, s in rep["controllers_s"].items()))
+    for e in rep["events"]:
+        lines.append(f"  {e['t']:10.4f} s  {event_label(e)}")
     return "\n".join(lines)
 
 
+def _strict(v):
+    """v with every non-finite float replaced by None (JSON null)."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _strict(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_strict(x) for x in v]
+    return v
+
+
 def report_json(rep):
-    return json.dumps(rep, indent=1, allow_nan=True)
+    """The report as strict JSON (RFC 8259): NaN and inf are null."""
+    return json.dumps(_strict(rep), indent=1, allow_nan=False)

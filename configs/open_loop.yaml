@@ -1,0 +1,31 @@
+# Open loop: every amplifier input at 0 V.  The carrier is unstable in X and theta
+# (paper 000 §II) and runs onto its stops; the safety monitor reports it.  For the
+# plant's own dynamics, not for a service.
+# Every key and its default is listed by `maglevd config --config configs/default.yaml`;
+# units are SI unless the key names them (rate_hz, range_v).
+loop:
+  rate_hz: 20000
+
+controller:
+  type: none            # 0 V on every coil
+
+hal:
+  backend: sim
+
+plant:
+  payload_mass: 0.0     # kg
+  initial:              # initial pose (m, rad), deviations from the operating point
+    X: 1.0e-5
+    theta: 0.0
+    Z: 0.0
+    phi: 0.0
+    psi: 0.0
+
+sim:
+  substeps: 2           # RK4 steps per loop period
+  seed: 0
+  events: []            # e.g. {t: 0.5, kind: payload_step, value: 0.25}
+
+log:
+  compression: zstd
+  chunk_samples: 2000

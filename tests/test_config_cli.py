@@ -1,0 +1,84 @@
+"""`maglevd config` through the real CLI, and the endpoint check's error message."""
+import os
+
+import pytest
+import yaml
+
+from maglevd.config.loader import defaults
+from maglevd.config.schema import SCHEMA
+from maglevd.net.telemetry import check_endpoint
+from tests.conftest import REPO, maglevd
+
+DEFAULT = os.path.join(REPO, "configs", "default.yaml")
+
+
+def test_config_without_a_file_prints_the_defaults_and_any_set():
+    r = maglevd("config")
+    assert r.returncode == 0, r.stderr
+    assert yaml.safe_load(r.stdout) == defaults()
+    r = maglevd("config", "--set", "loop.rate_hz=1000")
+    assert r.returncode == 0, r.stderr
+    assert yaml.safe_load(r.stdout)["loop"]["rate_hz"] == 1000
+
+
+def test_config_with_a_file_merges_it():
+    r = maglevd("config", "--config", DEFAULT, "--set", "sim.seed=3")
+    assert r.returncode == 0, r.stderr
+    config = yaml.safe_load(r.stdout)
+    assert config["sim"]["seed"] == 3 and config["plant"]["initial"]["X"] == 1.0e-5
+
+
+def test_sim_still_needs_a_config_file(tmp_path):
+    r = maglevd("sim", "--duration", "0.1", "--out", str(tmp_path / "out.mcap"))
+    assert r.returncode == 2 and "--config" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("text", ["", "\n  \n", "# nothing here\n"])
+def test_an_empty_config_file_is_refused(tmp_path, text):
+    cfg = tmp_path / "empty.yaml"
+    cfg.write_text(text)
+    r = maglevd("config", "--config", str(cfg))
+    assert r.returncode == 2, r.stderr
+    assert f"{cfg}: empty configuration; " in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert r.stdout == ""
+
+
+def test_a_truncated_config_file_gets_the_yaml_error_with_the_file_name(tmp_path):
+    cfg = tmp_path / "cut.yaml"
+    cfg.write_text("plant:\n  initial: {X: 1.0e-5, the")
+    r = maglevd("config", "--config", str(cfg))
+    assert r.returncode == 2, r.stderr
+    assert f"{cfg}: invalid YAML at line 2" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def _get(config, key):
+    for part in key.split("."):
+        config = config[part]
+    return config
+
+
+@pytest.mark.parametrize("what,endpoint,key", [
+    ("daemon.control_endpoint", "tcp://0.0.0.0:9873", "daemon.allow_remote_control"),
+    ("telemetry", "tcp://192.168.1.5:9872", "telemetry.allow_remote"),
+])
+def test_a_non_loopback_endpoint_error_names_the_key_that_allows_it(what, endpoint, key):
+    _get(SCHEMA, key)                                   # a real key
+    with pytest.raises(ValueError) as e:
+        check_endpoint(endpoint, False, what)
+    message = str(e.value)
+    assert f"set {key}: true" in message and endpoint in message, message
+    check_endpoint(endpoint, True, what)                # allowed: no error
+    check_endpoint("tcp://127.0.0.1:9872", False, what)
+    with pytest.raises(ValueError, match="set some.key: true"):
+        check_endpoint(endpoint, False, what, allow_key="some.key")
+
+
+def test_the_endpoint_error_points_at_a_real_readme_section():
+    with pytest.raises(ValueError) as e:
+        check_endpoint("tcp://0.0.0.0:9872", False, "telemetry")
+    with open(os.path.join(REPO, "README.md"), encoding="utf-8") as f:
+        readme = f.read()
+    assert '(see README.md, "The real-time daemon", Security)' in str(e.value)
+    assert "\n## The real-time daemon\n" in readme
+    section = readme.split("\n## The real-time daemon\n")[1].split("\n## ")[0]
+    assert "**Security.**" in section and "allow_remote_control" in section
