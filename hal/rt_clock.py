@@ -1,26 +1,20 @@
 """CLOCK_MONOTONIC and absolute sleeps, callable from numba without the GIL.
 
-libc's clock_gettime and clock_nanosleep through ctypes; numba compiles the
-calls to direct C calls.  Times are int64 nanoseconds.  (Functions that call
-ctypes pointers are not cacheable, so these compile once per process, during
-the daemon's warm-up.)
+libc's clock_gettime and clock_nanosleep, declared to numba as external C
+functions by symbol name (resolved when the code is loaded, not baked in as
+an address), so every kernel that calls them can be cached.  Times are int64
+nanoseconds.
 """
-import ctypes
-import ctypes.util
-
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
 
-_libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-_clock_gettime = _libc.clock_gettime
-_clock_gettime.argtypes = (ctypes.c_int, ctypes.c_void_p)
-_clock_gettime.restype = ctypes.c_int
-_clock_nanosleep = _libc.clock_nanosleep
-_clock_nanosleep.argtypes = (ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
-_clock_nanosleep.restype = ctypes.c_int
+# int clock_gettime(clockid_t, struct timespec *); int clock_nanosleep(clockid_t, int, const timespec *, timespec *)
+_clock_gettime = types.ExternalFunction("clock_gettime", types.int32(types.int32, types.intp))
+_clock_nanosleep = types.ExternalFunction("clock_nanosleep", types.int32(types.int32, types.int32, types.intp,
+                                                                         types.intp))
 
 
 def timespec():
@@ -28,13 +22,13 @@ def timespec():
     return np.zeros(2, dtype=np.int64)
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def monotonic_ns(ts):
     _clock_gettime(CLOCK_MONOTONIC, ts.ctypes.data)
     return ts[0] * 1_000_000_000 + ts[1]
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def sleep_until_ns(ts, deadline_ns):
     """Sleep (absolute, CLOCK_MONOTONIC) until deadline_ns."""
     ts[0] = deadline_ns // 1_000_000_000

@@ -35,7 +35,7 @@ TRUTH_FIELDS = (tuple((n, 1) for n in DOF_NAMES) + tuple((n + "_dot", 1) for n i
                 + (("i", len(COIL_NAMES)), ("card_watchdog_trips", 1)))
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def _advance(dev, t):
     """Advance the stage to t; if the loop stopped writing for longer than the
     card watchdog's timeout, the outputs went to 0 V at that moment."""
@@ -56,7 +56,7 @@ def _advance(dev, t):
     advance(dev.x, dev.p, dev.clock, dev.events, dev.cursor, dev.work, dev.q, held, t)
 
 
-@njit(nogil=True)          # not cached: it calls clock_gettime through ctypes
+@njit(cache=True, nogil=True)
 def _hang(p, ts):
     """A 'card_hang' scenario: stop answering for p[P_CARD_HANG] s of wall time."""
     end = monotonic_ns(ts) + int(p[P_CARD_HANG] * 1e9)
@@ -65,7 +65,7 @@ def _hang(p, ts):
         pass
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def sim_read_adc(dev, t, adc_codes, aux):
     p, conv, volts = dev.p, dev.conv, dev.volts
     _advance(dev, t)
@@ -83,7 +83,7 @@ def sim_read_adc(dev, t, adc_codes, aux):
     aux[N_TRUTH] = dev.wd[WD_TRIPS]
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def sim_write_dac(dev, t, dac_codes):
     _advance(dev, t)
     for k in range(N_COIL):
@@ -91,7 +91,7 @@ def sim_write_dac(dev, t, dac_codes):
     dev.wd[WD_LAST_WRITE] = t
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def sim_safe_output(dev, t):
     _advance(dev, t)
     for k in range(N_COIL):

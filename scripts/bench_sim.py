@@ -22,7 +22,6 @@ from numba import njit  # noqa: E402
 
 from hal.backends import make_card  # noqa: E402
 from maglevd.config.loader import defaults  # noqa: E402
-from maglevd.rt.cycle import run_lockstep  # noqa: E402
 from maglevd.rt.wiring import make_loop  # noqa: E402
 from maglevd.tools.offline_sim import run_sim  # noqa: E402
 from sim_plant.integrator import rk4_step  # noqa: E402
@@ -59,9 +58,9 @@ def loop_speed(substeps, seconds):
     card.open()
     loop = make_loop(config, card)
     rows = np.zeros((2000, loop.layout.width))
-    read_adc, write_dac, control = loop.kernels
-    args = (read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.safety, loop.buf, loop.rate_hz)
-    run_lockstep(*args, 0, rows[:10])                    # compile
+    args = (card.device, loop.io, loop.ctrl, loop.safety, loop.buf, loop.rate_hz)
+    run_lockstep = loop.entry.run_lockstep
+    run_lockstep(*args, 0, rows[:10])                    # compile (or load from the cache)
     n_blocks = int(seconds * loop.rate_hz / rows.shape[0])
     t0 = time.perf_counter()
     for b in range(n_blocks):

@@ -7,7 +7,6 @@ import pytest
 
 from hal.backends import make_card
 from maglevd.config.loader import defaults
-from maglevd.rt.cycle import run_lockstep
 from maglevd.rt.wiring import make_loop
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -20,9 +19,7 @@ def run_rows(config, n_samples, first_seq=0, loop=None):
         card.open()
         loop = make_loop(config, card)
     rows = np.zeros((n_samples, loop.layout.width))
-    read_adc, write_dac, control = loop.kernels
-    run_lockstep(read_adc, write_dac, control, loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, loop.rate_hz,
-                 first_seq, rows)
+    loop.entry.run_lockstep(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, loop.rate_hz, first_seq, rows)
     return rows, loop
 
 

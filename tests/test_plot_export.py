@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from hal.stage_names import DOF_NAMES
+from hal.stage_names import COIL_NAMES, DOF_NAMES
 from maglevd.config.loader import defaults
 from maglevd.log.reader import Log, LogError
 from maglevd.tools.export import export_log
@@ -31,9 +31,14 @@ def sim_log(tmp_path_factory):
     return str(path)
 
 
+ADC_NAMES = ["h1", "h2", "h3", "h4", "h5", "mon I1", "mon I2", "mon IA", "mon IC", "mon ID"]
+DAC_NAMES = ["amp_I1", "amp_I2", "amp_IA", "amp_IC", "amp_ID"]
+
+
 @pytest.fixture(scope="module")
 def timing_log(tmp_path_factory):
-    """A log with /maglev/timing, as the daemon writes one (lockstep rows with made-up timings)."""
+    """A log with /maglev/timing, as the daemon writes one (lockstep rows with made-up timings);
+    its config names the converter channels ADC_NAMES / DAC_NAMES."""
     from maglevd.log.sample_log import SampleLog
     from tests.conftest import run_rows
     config = _config()
@@ -42,6 +47,7 @@ def timing_log(tmp_path_factory):
     path = str(tmp_path_factory.mktemp("timing") / "daemon.mcap")
     log = SampleLog(path, loop.layout, loop.card.channels, config["loop"]["rate_hz"], card=loop.card,
                     controllers=loop.logged, with_timing=True)
+    config["hal"].update(adc_names=ADC_NAMES, dac_names=DAC_NAMES)
     log.add_config(yaml.safe_dump(config, sort_keys=False), {})
     log.submit(rows)
     log.close()
@@ -53,14 +59,16 @@ def _sample_table(path):
     with Log(path) as log:
         s = log.columns("/maglev/sample")
         tr = log.columns("/sim/truth")
-    want = {"t": s["t"], "seq": s["seq"]}
-    want.update({f"adc_{k}": s["adc"][:, k] for k in range(s["adc"].shape[1])})
-    want.update({f"dac_{k}": s["dac"][:, k] for k in range(s["dac"].shape[1])})
-    want.update({name: s[name] for name in DOF_NAMES})
-    want.update({f"i_{k}": s["i"][:, k] for k in range(5)})
-    want.update({f"truth_{name}": tr[name] for name in DOF_NAMES})
-    want.update({f"truth_{name}_dot": tr[name + "_dot"] for name in DOF_NAMES})
-    want.update({f"truth_i_{k}": tr["i"][:, k] for k in range(5)})
+        hal = log.config["hal"]
+    unit = {"X": "m", "theta": "rad", "Z": "m", "phi": "rad", "psi": "rad"}
+    want = {"t_s": s["t"], "seq": s["seq"]}
+    want.update({f"adc_{name}_code": s["adc"][:, k] for k, name in enumerate(hal["adc_names"])})
+    want.update({f"dac_{name}_code": s["dac"][:, k] for k, name in enumerate(hal["dac_names"])})
+    want.update({f"{name}_{unit[name]}": s[name] for name in DOF_NAMES})
+    want.update({f"i_{coil}_A": s["i"][:, k] for k, coil in enumerate(COIL_NAMES)})
+    want.update({f"truth_{name}_{unit[name]}": tr[name] for name in DOF_NAMES})
+    want.update({f"truth_{name}_dot_{unit[name]}_per_s": tr[name + "_dot"] for name in DOF_NAMES})
+    want.update({f"truth_i_{coil}_A": tr["i"][:, k] for k, coil in enumerate(COIL_NAMES)})
     return want
 
 
@@ -119,7 +127,7 @@ def test_export_csv_round_trips_every_sample_exactly(sim_log, tmp_path):
     info = export_log(sim_log, str(out), "csv")
     want = _sample_table(sim_log)
     assert info["path"] == str(out)
-    assert info["rows"] == len(want["t"]) == 2000
+    assert info["rows"] == len(want["t_s"]) == 2000
     assert info["columns"] == list(want)
     with open(out, newline="") as f:
         reader = csv.reader(f)
@@ -152,9 +160,30 @@ def test_export_parquet_round_trips(sim_log, tmp_path):
         assert np.array_equal(got, a), name
 
 
+def test_export_names_the_columns_with_their_units(sim_log, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    info = export_log(sim_log, str(tmp_path / "run.csv"), "csv")
+    assert info["columns"][:3] == ["t_s", "seq", "adc_gap1_code"]
+    assert {"adc_i_I1_code", "dac_I1_code", "X_m", "theta_rad", "i_I1_A", "truth_X_dot_m_per_s",
+            "truth_theta_dot_rad_per_s", "truth_i_ID_A"} <= set(info["columns"])
+    assert dict(zip(info["columns"], info["units"]))["truth_X_dot_m_per_s"] == "m/s"
+    export_log(sim_log, str(tmp_path / "run.parquet"), "parquet")
+    schema = pq.read_schema(str(tmp_path / "run.parquet"))
+    units = {f.name: f.metadata[b"unit"].decode() for f in schema}
+    assert units["t_s"] == "s" and units["X_m"] == "m" and units["theta_rad"] == "rad"
+    assert units["dac_I1_code"] == units["adc_gap1_code"] == "code" and units["i_IA_A"] == "A"
+    assert units["truth_psi_dot_rad_per_s"] == "rad/s"
+    assert schema.field("adc_gap3_code").metadata[b"source"] == b"/maglev/sample adc[2]"
+    assert yaml.safe_load(schema.metadata[b"maglevd.config"])["loop"]["rate_hz"] == 10000.0
+
+
 def test_export_of_a_log_with_loop_timing(timing_log, tmp_path):
     info = export_log(timing_log, str(tmp_path / "daemon.csv"), "csv")
     assert info["columns"][-2:] == ["lateness_us", "exec_us"]
+    # the config's channel names, a space made an underscore
+    assert info["columns"][2:17] == ["adc_h1_code", "adc_h2_code", "adc_h3_code", "adc_h4_code", "adc_h5_code",
+                                     "adc_mon_I1_code", "adc_mon_I2_code", "adc_mon_IA_code", "adc_mon_IC_code",
+                                     "adc_mon_ID_code"] + [f"dac_{name}_code" for name in DAC_NAMES]
     with open(tmp_path / "daemon.csv") as f:
         header = f.readline().strip().split(",")
         first = f.readline().strip().split(",")

@@ -33,7 +33,6 @@ from maglevd.log.sample_log import SampleLog
 from maglevd.net.control_server import ControlServer
 from maglevd.net.telemetry import TelemetryPublisher, check_endpoint
 from maglevd.rt import shared as sh
-from maglevd.rt.loop import run_realtime
 from maglevd.rt.wiring import loop_params, make_loop
 from maglevd.safety import faults
 from maglevd.safety.monitor import S_LATCH
@@ -81,10 +80,8 @@ class Daemon:
 
     # -- set-up -------------------------------------------------------------------
     def _realtime_loop(self, loop, ring, status, mailbox, timing, params):
-        card = loop.card
-        run_realtime(card.read_adc, card.write_dac, card.safe_output, loop.control, card.device, loop.io, loop.ctrl,
-                     loop.safety, loop.buf, ring, loop.layout.timing.start, status, mailbox, timing, params,
-                     timespec())
+        loop.entry.run_realtime(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, ring,
+                                loop.layout.timing.start, status, mailbox, timing, params, timespec())
 
     def _warm_up(self):
         """Compile the loop with the real types on a throwaway card, before arming."""

@@ -24,8 +24,14 @@ from maglevd.config.loader import read_yaml
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.controllers.registry import controller_entry
 from maglevd.controllers.table import CONTROLLERS
-from maglevd.log.format import (TIMING_MESSAGE, aux_message, controller_message, controller_topic, log_time_ns,
-                                sample_message)
+from maglevd.log.format import (
+    TIMING_MESSAGE,
+    aux_message,
+    controller_message,
+    controller_topic,
+    log_time_ns,
+    sample_message,
+)
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -149,17 +155,20 @@ class Log:
             raise ValueError(f"common_state: {unknown} are not common state fields ({COMMON_STATE.names()})")
         t = self.columns("/maglev/sample")["t"]
         key = log_time_ns(t)                    # sorted: columns are in log-time order
-        out = {"t": t, "controller": np.full(len(t), "", dtype=f"<U{max(map(len, self.controller_topics), default=1)}")}
-        out.update({f: np.full((len(t),) + ((COMMON_STATE.count(f),) if COMMON_STATE.count(f) > 1 else ()), np.nan)
-                    for f in fields})
+        width = max(map(len, self.controller_topics), default=1)
+        out = {"t": t, "controller": np.full(len(t), "", dtype=f"<U{width}")}
+        for f in fields:
+            count = COMMON_STATE.count(f)
+            out[f] = np.full((len(t), count) if count > 1 else len(t), np.nan)
         n_common = len(COMMON_STATE.fields)
         for c in CONTROLLERS:
             if c.name not in self.controller_topics or c.module.STATE.fields[:n_common] != COMMON_STATE.fields:
                 continue
             cols = self.columns(self.controller_topics[c.name])
             ct = log_time_ns(cols["t"])
-            k = np.minimum(np.searchsorted(key, ct), max(len(key) - 1, 0))
-            ok = key[k] == ct if len(key) else np.zeros(len(ct), bool)
+            k = np.searchsorted(key, ct)
+            ok = k < len(key)
+            ok[ok] = key[k[ok]] == ct[ok]       # a state with no sample of its own is left out
             out["controller"][k[ok]] = c.name
             for f in fields:
                 out[f][k[ok]] = cols[f][ok]

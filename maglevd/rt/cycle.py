@@ -1,20 +1,19 @@
 """The control cycle: read ADC -> pose -> controller -> write DAC -> sample row.
 
-One compiled function with no Python inside; the card's kernels and the
-controller's step arrive as arguments (numba first-class functions), so the
-cycle knows neither the simulator nor any particular controller.
+One compiled function with no Python inside.  `make_cycle(read_adc,
+write_dac, control)` builds the cycle's kernels around a card's kernels and a
+controller's step, which they call as frozen globals (closure variables), so
+the cycle knows neither the simulator nor any particular controller, and the
+entry points built on it can be cached (maglevd.rt.entry; kernels passed as
+run-time arguments instead would make numba compile them in every process).
 
     io   = (conv, adc_zero_v, adc_scale, geometry)     card scaling, sensor geometry
     buf  = (adc_codes, si, pose, amp_volts, dac_codes, aux)   preallocated scratch
     ctrl = (gains, state)
     safety = (limits, state)                          maglevd.safety.monitor
-
-These two entry points are compiled once per process (cache=False): numba's
-cache keys a function that takes dispatchers by their identity, and its index
-file breaks when a later process re-saves such keys.  Every kernel they call is
-cached, so the per-process compile only links and specialises (about 1-3 s),
-done during warm-up before the loop is armed.
 """
+from types import SimpleNamespace
+
 from numba import njit
 
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
@@ -22,73 +21,90 @@ from maglevd.rt.kinematics import pose_from_gaps
 from maglevd.safety.monitor import SAFE_CODE, safety_step
 
 
-@njit(cache=False, nogil=True)
-def controller_outputs(control, io, ctrl, safety, adc, si, pose, volts, dac, t, seq):
-    """ADC codes -> SI -> pose -> controller -> safety -> DAC codes: the part of
-    the cycle that `maglevd replay --verify` re-runs on logged ADC codes.
-    Returns the safety monitor's latched fault code; while it is set the DAC
-    codes are the safe state (0 V)."""
-    conv, adc_zero, adc_scale, geometry = io
-    gains, state = ctrl
-    limits, sstate = safety
-    adc_codes_to_si(adc, conv, adc_zero, adc_scale, si)
-    pose_from_gaps(si[0:5], geometry, pose)
-    control(t, pose, si[5:10], gains, state, volts)
-    volts_to_dac_codes(volts, conv, dac)
-    fault = safety_step(adc, conv[ADC_LSB], si, pose, volts, limits, sstate, seq, t)
-    if fault != 0:
-        for k in range(dac.shape[0]):
-            dac[k] = SAFE_CODE
-    return fault
+def closure_jit(tag):
+    """njit(nogil=True) for a closure, its qualified name made unique by tag: numba
+    names compiled code by module and qualified name, and two cached entry
+    modules whose closures had the same name would resolve each other's symbols
+    once both are loaded in one process."""
+    def jit(f):
+        f.__qualname__ = f"{f.__qualname__}[{tag}]"
+        return njit(nogil=True)(f)
+    return jit
 
 
-@njit(cache=False, nogil=True)
-def control_cycle(read_adc, write_dac, control, dev, io, ctrl, safety, buf, t, seq, row):
-    """One sample at time t; the sample is written into row; returns the fault code."""
-    gains, state = ctrl
-    adc, si, pose, volts, dac, aux = buf
-    read_adc(dev, t, adc, aux)
-    fault = controller_outputs(control, io, ctrl, safety, adc, si, pose, volts, dac, t, seq)
-    write_dac(dev, t, dac)
-    n_adc, n_dac, n_aux = adc.shape[0], dac.shape[0], aux.shape[0]
-    row[0] = t
-    row[1] = seq
-    c = 2
-    for j in range(n_adc):
-        row[c + j] = adc[j]
-    c += n_adc
-    for k in range(n_dac):
-        row[c + k] = dac[k]
-    c += n_dac
-    for i in range(5):
-        row[c + i] = pose[i]
-        row[c + 5 + i] = si[5 + i]
-    c += 10
-    for j in range(n_aux):
-        row[c + j] = aux[j]
-    c += n_aux
-    for j in range(state.shape[0]):
-        row[c + j] = state[j]
-    c += state.shape[0]
-    row[c + 2] = fault
-    return fault
+def make_cycle(read_adc, write_dac, control, tag):
+    """controller_outputs, control_cycle, recompute_dac and run_lockstep for these
+    kernels (read_adc and write_dac may be None where only recompute_dac is used);
+    tag: unique for this set of kernels (maglevd.rt.entry passes its module name)."""
+    jit = closure_jit(tag)
 
+    @jit
+    def controller_outputs(io, ctrl, safety, adc, si, pose, volts, dac, t, seq):
+        """ADC codes -> SI -> pose -> controller -> safety -> DAC codes: the part of
+        the cycle that `maglevd replay --verify` re-runs on logged ADC codes.
+        Returns the safety monitor's latched fault code; while it is set the DAC
+        codes are the safe state (0 V)."""
+        conv, adc_zero, adc_scale, geometry = io
+        gains, state = ctrl
+        limits, sstate = safety
+        adc_codes_to_si(adc, conv, adc_zero, adc_scale, si)
+        pose_from_gaps(si[0:5], geometry, pose)
+        control(t, pose, si[5:10], gains, state, volts)
+        volts_to_dac_codes(volts, conv, dac)
+        fault = safety_step(adc, conv[ADC_LSB], si, pose, volts, limits, sstate, seq, t)
+        if fault != 0:
+            for k in range(dac.shape[0]):
+                dac[k] = SAFE_CODE
+        return fault
 
-@njit(cache=False, nogil=True)
-def recompute_dac(control, io, ctrl, safety, adc_codes, t, seq0, buf, dac_out):
-    """DAC codes the controller gives for logged ADC codes adc_codes[k] at times t[k]."""
-    adc, si, pose, volts, dac, aux = buf
-    for k in range(adc_codes.shape[0]):
-        for j in range(adc.shape[0]):
-            adc[j] = adc_codes[k, j]
-        controller_outputs(control, io, ctrl, safety, adc, si, pose, volts, dac, t[k], seq0 + k)
-        for j in range(dac.shape[0]):
-            dac_out[k, j] = dac[j]
+    @jit
+    def control_cycle(dev, io, ctrl, safety, buf, t, seq, row):
+        """One sample at time t; the sample is written into row; returns the fault code."""
+        gains, state = ctrl
+        adc, si, pose, volts, dac, aux = buf
+        read_adc(dev, t, adc, aux)
+        fault = controller_outputs(io, ctrl, safety, adc, si, pose, volts, dac, t, seq)
+        write_dac(dev, t, dac)
+        n_adc, n_dac, n_aux = adc.shape[0], dac.shape[0], aux.shape[0]
+        row[0] = t
+        row[1] = seq
+        c = 2
+        for j in range(n_adc):
+            row[c + j] = adc[j]
+        c += n_adc
+        for k in range(n_dac):
+            row[c + k] = dac[k]
+        c += n_dac
+        for i in range(5):
+            row[c + i] = pose[i]
+            row[c + 5 + i] = si[5 + i]
+        c += 10
+        for j in range(n_aux):
+            row[c + j] = aux[j]
+        c += n_aux
+        for j in range(state.shape[0]):
+            row[c + j] = state[j]
+        c += state.shape[0]
+        row[c + 2] = fault
+        return fault
 
+    @jit
+    def recompute_dac(io, ctrl, safety, adc_codes, t, seq0, buf, dac_out):
+        """DAC codes the controller gives for logged ADC codes adc_codes[k] at times t[k]."""
+        adc, si, pose, volts, dac, aux = buf
+        for k in range(adc_codes.shape[0]):
+            for j in range(adc.shape[0]):
+                adc[j] = adc_codes[k, j]
+            controller_outputs(io, ctrl, safety, adc, si, pose, volts, dac, t[k], seq0 + k)
+            for j in range(dac.shape[0]):
+                dac_out[k, j] = dac[j]
 
-@njit(cache=False, nogil=True)
-def run_lockstep(read_adc, write_dac, control, dev, io, ctrl, safety, buf, rate_hz, first_seq, rows):
-    """rows.shape[0] cycles at t = seq / rate_hz: the simulated clock, no waiting."""
-    for k in range(rows.shape[0]):
-        seq = first_seq + k
-        control_cycle(read_adc, write_dac, control, dev, io, ctrl, safety, buf, seq / rate_hz, seq, rows[k])
+    @jit
+    def run_lockstep(dev, io, ctrl, safety, buf, rate_hz, first_seq, rows):
+        """rows.shape[0] cycles at t = seq / rate_hz: the simulated clock, no waiting."""
+        for k in range(rows.shape[0]):
+            seq = first_seq + k
+            control_cycle(dev, io, ctrl, safety, buf, seq / rate_hz, seq, rows[k])
+
+    return SimpleNamespace(controller_outputs=controller_outputs, control_cycle=control_cycle,
+                           recompute_dac=recompute_dac, run_lockstep=run_lockstep)

@@ -14,8 +14,8 @@ card's safe output is driven before returning.
 from numba import njit
 
 from hal.rt_clock import monotonic_ns, sleep_until_ns
+from maglevd.rt.cycle import closure_jit
 from maglevd.controllers.bank import ACTIVE, G_BOUNDS, PENDING
-from maglevd.rt.cycle import control_cycle
 from maglevd.rt.shared import (
     APPLIED,
     APPLIED_SAMPLE,
@@ -57,7 +57,7 @@ from maglevd.safety import faults
 from maglevd.safety.monitor import L_REARM, latch, try_reset
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def _apply_mailbox(mailbox, gains, state, safety, status, seq):
     kind = int(mailbox[MB_KIND])
     index = int(mailbox[MB_INDEX])
@@ -83,7 +83,7 @@ def _apply_mailbox(mailbox, gains, state, safety, status, seq):
     status[APPLIED] = int(mailbox[MB_SEQ])
 
 
-@njit(nogil=True)
+@njit(cache=True, nogil=True)
 def _record(hist, row, value_ns):
     b = value_ns // 1000
     if b < 0:
@@ -93,69 +93,75 @@ def _record(hist, row, value_ns):
     hist[row, b] += 1
 
 
-@njit(nogil=True)
-def run_realtime(read_adc, write_dac, safe_output, control, dev, io, ctrl, safety, buf, ring, timing_col, status,
-                 mailbox, timing, params, ts):
-    """Run until status[STOP_REQUEST] or params[P_MAX_CYCLES] cycles."""
-    gains, cstate = ctrl
-    sstate = safety[1]
-    period = params[P_PERIOD_NS]
-    spin = params[P_SPIN_NS]
-    cap = ring.shape[0]
-    status[STATE] = ARMED
-    t0 = monotonic_ns(ts) + 2 * period          # first deadline: a little ahead
-    status[T0_NS] = t0
-    deadline = t0
-    seq = status[CYCLES]
-    t_last = 0.0
-    status[STATE] = RUNNING
-    while True:
-        if status[STOP_REQUEST] != 0:
-            break
-        if params[P_MAX_CYCLES] > 0 and seq >= params[P_MAX_CYCLES]:
-            break
-        now = monotonic_ns(ts)
-        if deadline - now > spin:
-            sleep_until_ns(ts, deadline - spin)
+def make_realtime_loop(control_cycle, safe_output, tag):
+    """run_realtime around a cycle from maglevd.rt.cycle.make_cycle and the card's
+    safe_output, both called as frozen globals (cacheable: maglevd.rt.entry);
+    tag: as for make_cycle."""
+
+    @closure_jit(tag)
+    def run_realtime(dev, io, ctrl, safety, buf, ring, timing_col, status, mailbox, timing, params, ts):
+        """Run until status[STOP_REQUEST] or params[P_MAX_CYCLES] cycles."""
+        gains, cstate = ctrl
+        sstate = safety[1]
+        period = params[P_PERIOD_NS]
+        spin = params[P_SPIN_NS]
+        cap = ring.shape[0]
+        status[STATE] = ARMED
+        t0 = monotonic_ns(ts) + 2 * period          # first deadline: a little ahead
+        status[T0_NS] = t0
+        deadline = t0
+        seq = status[CYCLES]
+        t_last = 0.0
+        status[STATE] = RUNNING
         while True:
-            now = monotonic_ns(ts)
-            if now >= deadline:
+            if status[STOP_REQUEST] != 0:
                 break
-        wake = now
-        late = wake - deadline
-        status[LAST_WAKE_NS] = wake
-        if int(mailbox[MB_SEQ]) != status[APPLIED]:
-            _apply_mailbox(mailbox, gains, cstate, safety, status, seq)
-        row = ring[seq % cap]
-        t_last = (wake - t0) * 1e-9
-        fault = control_cycle(read_adc, write_dac, control, dev, io, ctrl, safety, buf, t_last, seq, row)
-        if fault != 0 and status[STATE] != FAULT:
-            status[FAULT_CODE] = fault
-            status[STATE] = FAULT
-        end = monotonic_ns(ts)
-        exec_ns = end - wake
-        row[timing_col] = late
-        row[timing_col + 1] = exec_ns
-        _record(timing, 0, late)
-        _record(timing, 1, exec_ns)
-        if late > status[LATE_MAX]:
-            status[LATE_MAX] = late
-        if exec_ns > status[EXEC_MAX]:
-            status[EXEC_MAX] = exec_ns
-        seq += 1
-        status[CYCLES] = seq                      # publishes the row
-        deadline += period
-        if end > deadline:                        # this cycle ran into the next one
-            status[OVERRUNS] += 1
-            status[CONSECUTIVE] += 1
-            if params[P_POLICY] == POLICY_SKIP:
-                missed = (end - deadline) // period + 1
-                deadline += missed * period
-                status[SKIPPED] += missed
-            if seq > params[P_GRACE] and status[CONSECUTIVE] >= params[P_FAULT_AFTER]:
-                latch(sstate, faults.OVERRUNS, -1, seq)     # the next cycle writes the safe state
-        else:
-            status[CONSECUTIVE] = 0
-    status[STATE] = STOPPING
-    safe_output(dev, t_last)
-    status[STATE] = STOPPED
+            if params[P_MAX_CYCLES] > 0 and seq >= params[P_MAX_CYCLES]:
+                break
+            now = monotonic_ns(ts)
+            if deadline - now > spin:
+                sleep_until_ns(ts, deadline - spin)
+            while True:
+                now = monotonic_ns(ts)
+                if now >= deadline:
+                    break
+            wake = now
+            late = wake - deadline
+            status[LAST_WAKE_NS] = wake
+            if int(mailbox[MB_SEQ]) != status[APPLIED]:
+                _apply_mailbox(mailbox, gains, cstate, safety, status, seq)
+            row = ring[seq % cap]
+            t_last = (wake - t0) * 1e-9
+            fault = control_cycle(dev, io, ctrl, safety, buf, t_last, seq, row)
+            if fault != 0 and status[STATE] != FAULT:
+                status[FAULT_CODE] = fault
+                status[STATE] = FAULT
+            end = monotonic_ns(ts)
+            exec_ns = end - wake
+            row[timing_col] = late
+            row[timing_col + 1] = exec_ns
+            _record(timing, 0, late)
+            _record(timing, 1, exec_ns)
+            if late > status[LATE_MAX]:
+                status[LATE_MAX] = late
+            if exec_ns > status[EXEC_MAX]:
+                status[EXEC_MAX] = exec_ns
+            seq += 1
+            status[CYCLES] = seq                      # publishes the row
+            deadline += period
+            if end > deadline:                        # this cycle ran into the next one
+                status[OVERRUNS] += 1
+                status[CONSECUTIVE] += 1
+                if params[P_POLICY] == POLICY_SKIP:
+                    missed = (end - deadline) // period + 1
+                    deadline += missed * period
+                    status[SKIPPED] += missed
+                if seq > params[P_GRACE] and status[CONSECUTIVE] >= params[P_FAULT_AFTER]:
+                    latch(sstate, faults.OVERRUNS, -1, seq)     # the next cycle writes the safe state
+            else:
+                status[CONSECUTIVE] = 0
+        status[STATE] = STOPPING
+        safe_output(dev, t_last)
+        status[STATE] = STOPPED
+
+    return run_realtime

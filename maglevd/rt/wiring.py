@@ -4,7 +4,7 @@ real-time daemon and `maglevd replay --verify`, so all three run exactly the
 same compiled cycle (maglevd.rt.cycle) on the same arrays.
 
     loop = make_loop(config, card, live_switch=False)
-    loop.kernels          (read_adc, write_dac, control): the cycle's first arguments
+    loop.entry            the cycle's entry points: run_realtime, run_lockstep, recompute_dac
     loop.io, .ctrl, .safety, .buf     the arrays of maglevd.rt.cycle
     loop.layout           the sample row (maglevd.rt.sample_row)
     loop.logged           the controllers whose state the log records
@@ -23,6 +23,7 @@ from maglevd.controllers.registry import controller_entry, has_common_state, mak
 from maglevd.controllers.table import CONTROLLERS
 from maglevd.log.sample_log import LoggedController
 from maglevd.rt import shared as sh
+from maglevd.rt.entry import entry_points
 from maglevd.rt.kinematics import geometry
 from maglevd.rt.sample_row import RowLayout
 from maglevd.safety.monitor import build_limits, new_state
@@ -41,11 +42,15 @@ class Loop:
     rate_hz: float
     logged: list            # LoggedController: name, state layout, offset in ctrl, bank index
     live_switch: bool
+    _entry: object = None
 
     @property
-    def kernels(self):
-        """(read_adc, write_dac, control): the first arguments of the cycle."""
-        return self.card.read_adc, self.card.write_dac, self.control
+    def entry(self):
+        """The cycle's cacheable entry points for this card and controller
+        (maglevd.rt.entry): run_realtime, run_lockstep, recompute_dac."""
+        if self._entry is None:
+            self._entry = entry_points(self.card, self.control)
+        return self._entry
 
     def state_offsets(self):
         """Bank index -> offset in the ctrl block of each controller with the common state

@@ -93,7 +93,8 @@ def _flat_columns(log):
                  for name in DOF_NAMES]
         cols += [(f"truth_{name}_dot_{dof_unit(name)}_per_s", f"{dof_unit(name)}/s", truth[name + "_dot"],
                   f"/sim/truth {name}_dot") for name in DOF_NAMES]
-        cols += [(f"truth_i_{coil}_A", "A", truth["i"][:, k], f"/sim/truth i[{k}]") for k, coil in enumerate(COIL_NAMES)]
+        cols += [(f"truth_i_{coil}_A", "A", truth["i"][:, k], f"/sim/truth i[{k}]")
+                 for k, coil in enumerate(COIL_NAMES)]
     timing = timing_columns(log)
     if timing is not None:
         timing = joined(TIMING_TOPIC, timing)

@@ -15,7 +15,6 @@ import yaml
 
 from hal.backends import make_card
 from maglevd.log.sample_log import SampleLog
-from maglevd.rt.cycle import run_lockstep
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
 from maglevd.tools.progress import Progress
@@ -53,7 +52,6 @@ def run_sim(config, duration_s, out_path, progress=True):
     card = make_card(config)
     card.open()
     loop = make_loop(config, card)
-    read_adc, write_dac, control = loop.kernels
     log = SampleLog(out_path, loop.layout, card.channels, rate, card=card, controllers=loop.logged,
                     compression=config["log"]["compression"], block_rows=block)
     done, interrupted, fault_logged = 0, False, False
@@ -70,8 +68,7 @@ def run_sim(config, duration_s, out_path, progress=True):
             while done < n_total:
                 n = min(block, n_total - done)
                 rows = log.block()
-                run_lockstep(read_adc, write_dac, control, card.device, loop.io, loop.ctrl, loop.safety, loop.buf,
-                             rate, done, rows[:n])
+                loop.entry.run_lockstep(card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, done, rows[:n])
                 fault_logged = _log_fault(log, loop, rows[:n], fault_logged)
                 log.submit(rows, n)
                 done += n

@@ -32,9 +32,9 @@ import numpy as np
 from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
 from maglevd.log.reader import Log, LogError
+from maglevd.tools import metrics
 from maglevd.tools.export import atomic_output, timing_columns
 from maglevd.tools.output_path import check_output_path
-from maglevd.tools import metrics
 from maglevd.tools.report import analyse, event_label, marked_events, reference
 
 MAX_POINTS = 5000                   # per drawn line
@@ -57,13 +57,13 @@ def envelope(t, y, max_points=MAX_POINTS):
     y2 = y.reshape(n, -1)
     body = y2[:nb * per].reshape(nb, per, -1)
     base = (np.arange(nb) * per)[:, None]
-    i_min = base + np.nanargmin(np.where(np.isnan(body), np.inf, body), axis=1)
-    i_max = base + np.nanargmax(np.where(np.isnan(body), -np.inf, body), axis=1)
+    i_min = base + np.argmin(np.where(np.isnan(body), np.inf, body), axis=1)       # NaN (no value): skipped
+    i_max = base + np.argmax(np.where(np.isnan(body), -np.inf, body), axis=1)
     idx = np.stack([np.minimum(i_min, i_max), np.maximum(i_min, i_max)], axis=1).reshape(2 * nb, -1)
     if nb * per < n:                # the last, partial bucket
         tail = y2[nb * per:]
-        lo = nb * per + np.argmin(tail, axis=0)
-        hi = nb * per + np.argmax(tail, axis=0)
+        lo = nb * per + np.argmin(np.where(np.isnan(tail), np.inf, tail), axis=0)
+        hi = nb * per + np.argmax(np.where(np.isnan(tail), -np.inf, tail), axis=0)
         idx = np.vstack([idx, np.minimum(lo, hi), np.maximum(lo, hi)])
     cols = np.arange(y2.shape[1])
     yd = y2[idx, cols]

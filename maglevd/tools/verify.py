@@ -19,7 +19,6 @@ from maglevd.config.loader import apply_override
 from maglevd.controllers import bank
 from maglevd.controllers.table import NAMES
 from maglevd.log.reader import Log, LogError
-from maglevd.rt.cycle import recompute_dac
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
 from maglevd.safety.monitor import L_REARM, latch, try_reset
@@ -73,7 +72,7 @@ def verify_log(path):
     if changes and not realtime:
         return VerifyResult(False, 0, n, "a lockstep log with gain changes is not something maglevd writes")
     loop = make_loop(config, card=None, live_switch=realtime)     # the daemon runs the bank, sim one controller
-    control, io, buf, safety = loop.control, loop.io, loop.buf, loop.safety
+    io, buf, safety = loop.io, loop.buf, loop.safety
     gains, state = loop.ctrl
     adc = np.ascontiguousarray(samples["adc"], dtype=np.int32)
     t = np.ascontiguousarray(samples["t"], dtype=np.float64)
@@ -85,7 +84,7 @@ def verify_log(path):
     pending = list(changes)
     for s1 in bounds:
         if s1 > s0:
-            recompute_dac(control, io, (gains, state), safety, adc[s0:s1], t[s0:s1], s0, buf, recomputed[s0:s1])
+            loop.entry.recompute_dac(io, (gains, state), safety, adc[s0:s1], t[s0:s1], s0, buf, recomputed[s0:s1])
             bad = np.flatnonzero(np.any(recomputed[s0:s1] != logged[s0:s1], axis=1))
             if len(bad):
                 k = s0 + int(bad[0])
