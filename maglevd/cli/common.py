@@ -7,6 +7,7 @@ from maglevd.config.loader import ConfigError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141          # 128 + SIGPIPE: what a shell reports for a writer whose reader left
 
 
 def fail(message):

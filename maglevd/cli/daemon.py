@@ -4,6 +4,7 @@ import os
 import sys
 
 from maglevd.cli.common import (
+    EXIT_BAD_INPUT,
     add_client_options,
     ask,
     check_output_path,
@@ -55,6 +56,7 @@ def cmd_run(args):
         return fail(e)
     from maglevd.daemon.lifecycle import Daemon
     from maglevd.daemon.runtime_dir import AlreadyRunning
+    from maglevd.net.bind_check import EndpointBusy
     try:
         daemon = Daemon(config, os.path.abspath(log), config_source=os.path.abspath(args.config),
                         duration_s=args.duration)
@@ -62,12 +64,15 @@ def cmd_run(args):
         return fail(e)
     try:
         code = daemon.run(on_ready=lambda d: print(f"maglevd: running, pid {d.pid}, control {d.control_endpoint}, "
-                                                   f"log {log}", file=sys.stderr, flush=True))
+                                                   f"log {d.drain.files[-1]}", file=sys.stderr, flush=True))
     except AlreadyRunning as e:
         print(f"maglevd: {e}", file=sys.stderr)
         return 1
-    print(f"maglevd: stopped ({daemon.stop_reason or 'done'}), log {', '.join(daemon.drain.files)}",
-          file=sys.stderr)
+    except EndpointBusy as e:
+        return fail(e)
+    fault = daemon.final_fault
+    how = f"on a fault: {fault['cause']} ({fault['what']})" if fault else (daemon.stop_reason or "done")
+    print(f"maglevd: stopped {how}, log {', '.join(daemon.drain.files)}", file=sys.stderr)
     return code
 
 
@@ -100,21 +105,49 @@ def cmd_start(args):
     last_error = None
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            print(f"maglevd: the daemon exited with status {proc.returncode}; see {out.name}", file=sys.stderr)
-            return 1
+            print(f"maglevd: the daemon exited with status {proc.returncode}:\n{_tail(out.name)}\n"
+                  f"(all of it in {out.name})", file=sys.stderr)
+            return EXIT_BAD_INPUT if proc.returncode == EXIT_BAD_INPUT else 1
         try:
             reply = request(endpoint, {"cmd": "status"}, 0.5)
             st = reply.get("status") or {}
             if not reply.get("ok"):
                 last_error = reply.get("error")
-            if st.get("state") in ("running", "armed"):
-                print(f"maglevd: started, pid {proc.pid}, state {st['state']}, control {endpoint}")
+            if st.get("state") in ("running", "armed", "fault"):
+                log = (st.get("log_files") or ["?"])[-1]
+                print(f"maglevd: started, pid {proc.pid}, state {st['state']}, control {endpoint}, log {log}")
                 return 0
         except DaemonUnreachable:
             time.sleep(0.2)
+    _stop_process_group(proc)
     print(f"maglevd: the daemon did not arm within {args.timeout:.0f} s ({last_error or 'no answer'}); "
-          f"see {out.name}", file=sys.stderr)
+          f"stopped it (pid {proc.pid}):\n{_tail(out.name)}\n(all of it in {out.name})", file=sys.stderr)
     return 1
+
+
+def _tail(path, lines=8):
+    try:
+        with open(path, errors="replace") as f:
+            return "".join(f.readlines()[-lines:]).rstrip() or "(it printed nothing)"
+    except OSError:
+        return "(no output)"
+
+
+def _stop_process_group(proc, grace_s=5.0):
+    """SIGTERM to what `start` spawned (its own session), SIGKILL after grace_s:
+    a daemon that did not arm must not be left behind."""
+    import signal
+    import subprocess
+    for sig, wait_s in ((signal.SIGTERM, grace_s), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(wait_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def cmd_stop(args):

@@ -9,9 +9,6 @@ import sys
 
 from maglevd.cli.common import EXIT_INTERRUPTED, fail
 
-EXIT_BROKEN_PIPE = 141          # 128 + SIGPIPE: what a shell reports for a writer whose reader left
-
-
 def refuse_existing(out, source, force):
     """The exit status of refusing to overwrite `out`, or None to go on: it does not
     exist, --force was given, or it is something the tool refuses itself (a directory,
@@ -22,18 +19,6 @@ def refuse_existing(out, source, force):
         return None
     return fail(f"{out}: exists; not overwritten (--force overwrites it)")
 
-
-def print_to_pipe(text):
-    """Print text to stdout; a reader that goes away (`| head`) ends the output quietly.
-    Returns 0, or EXIT_BROKEN_PIPE."""
-    try:
-        print(text)
-        sys.stdout.flush()
-    except BrokenPipeError:
-        # Python flushes stdout again at exit: send that to /dev/null, not to a traceback
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_BROKEN_PIPE
-    return 0
 
 
 def cmd_replay(args):
@@ -79,7 +64,8 @@ def cmd_report(args):
         rep = analyse(args.file, truth=args.truth, steady_fraction=args.steady_fraction)
     except (LogError, ValueError) as e:
         return fail(e)
-    return print_to_pipe(report_json(rep) if args.json else format_text(rep))
+    print(report_json(rep) if args.json else format_text(rep))
+    return 0
 
 
 def cmd_plot(args):

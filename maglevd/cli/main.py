@@ -1,9 +1,10 @@
 """The `maglevd` command line: each command group registers its own subcommands."""
 import argparse
+import os
 import sys
 
 from maglevd.cli import daemon, logs, sim
-from maglevd.cli.common import EXIT_INTERRUPTED
+from maglevd.cli.common import EXIT_BROKEN_PIPE, EXIT_INTERRUPTED
 
 GROUPS = (sim, daemon, logs)
 
@@ -20,9 +21,16 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()
+        return code
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # the reader went away (`maglevd status | head`): end quietly; Python flushes
+        # stdout again at exit, so that goes to /dev/null rather than to a traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

@@ -67,7 +67,7 @@ class ControlApi:
         # CMD_GAINS writes from gains[2]: the active and pending slots stay the loop's own
         sample = self._post(sh.CMD_GAINS, 0, gains[2:], require_running=False)
         if sample is None:
-            return {"ok": False, "error": "the loop is not running; gains unchanged"}
+            return {"ok": False, "error": "the loop is not cycling (stopping or stopped); gains unchanged"}
         self.d.config = new
         self.d.drain.event("gains", {"values": values, "sample": sample}, t=self._sample_time(sample))
         return {"ok": True, "applied_at_sample": sample}
@@ -77,9 +77,10 @@ class ControlApi:
         if index is None:
             return {"ok": False, "error": f"unknown controller {name!r}; expected one of {', '.join(switch_names())}"}
         target = NAMES[index]
-        sample = self._post(sh.CMD_SWITCH, index, [])
+        # allowed while faulted: the outputs stay safe; it chooses what runs after a reset
+        sample = self._post(sh.CMD_SWITCH, index, [], require_running=False)
         if sample is None:
-            return {"ok": False, "error": "the loop is not running; controller unchanged"}
+            return {"ok": False, "error": "the loop is not cycling (stopping or stopped); controller unchanged"}
         self.d.config["controller"].update(bank.CONTROLLERS[index].selected_by)
         self.d.drain.event("switch", {"controller": target, "sample": sample}, t=self._sample_time(sample))
         return {"ok": True, "controller": target, "applied_at_sample": sample}

@@ -11,6 +11,7 @@ change is an event in /maglev/event.
 import json
 import os
 import signal
+import sys
 import threading
 import time
 
@@ -30,6 +31,7 @@ from maglevd.daemon.status import telemetry_status
 from maglevd.log.drain import LogDrain
 from maglevd.log.retention import LogLimits
 from maglevd.log.sample_log import SampleLog
+from maglevd.net.bind_check import check_bindable, check_tcp_port
 from maglevd.net.control_server import ControlServer
 from maglevd.net.telemetry import TelemetryPublisher, check_endpoint
 from maglevd.rt import shared as sh
@@ -38,6 +40,11 @@ from maglevd.safety import faults
 from maglevd.safety.monitor import S_LATCH
 
 EXIT_STOPPED, EXIT_FAULT = 0, 3
+
+
+def say(message):
+    """A line in the daemon's own output (the journal under systemd, daemon.log under `maglevd start`)."""
+    print(f"maglevd: {message}", file=sys.stderr, flush=True)
 
 
 def _rt_throttled():
@@ -57,6 +64,7 @@ class Daemon:
         self.stop_reason = None
         self.notifier = None
         self.telemetry = None
+        self.final_fault = None
         self._restore_throttling = None
         self.loop_error = None
         d = config["daemon"]
@@ -66,6 +74,16 @@ class Daemon:
         if config["telemetry"]["enabled"]:
             check_endpoint(config["telemetry"]["endpoint"], config["telemetry"]["allow_remote"], "telemetry")
         self.lock = runtime_dir.InstanceLock(self.runtime_dir)
+
+    def _check_endpoints(self):
+        """Every port the daemon binds, tried before anything is compiled or armed."""
+        tel, fox = self.config["telemetry"], self.config["foxglove"]
+        if self.control_endpoint.startswith("tcp://"):
+            check_bindable(self.control_endpoint, "daemon.control_endpoint")
+        if tel["enabled"]:
+            check_bindable(tel["endpoint"], "telemetry.endpoint")
+            if fox["enabled"]:
+                check_tcp_port(fox["host"], fox["port"], "foxglove.port")
 
     # -- what the control API and the status read ------------------------------------
     def request_stop(self, reason):
@@ -230,7 +248,10 @@ class Daemon:
         self.lock.acquire()
         self.notifier = Notifier()
         try:
+            self._check_endpoints()
+            say("warming up: the loop's kernels (compiled once per machine, then loaded from the cache)")
             self._compile_s = self._warm_up()
+            say(f"warm-up {self._compile_s:.2f} s")
             self._claim_host()
             self._build()
             self._start_io_threads()
@@ -251,6 +272,7 @@ class Daemon:
             if pinger:
                 pinger.stop()
             faulted = int(self.loop.safety[1][S_LATCH]) != 0
+            self.final_fault = faults.describe(self.loop.safety[1])
             self._shut_down()
             return EXIT_FAULT if faulted else EXIT_STOPPED
         finally:
