@@ -70,6 +70,30 @@ def telemetry_latency(endpoint, t0_ns_fn, stop):
     return lat
 
 
+def start_to_armed(cfg, env, control, log):
+    """Seconds from `maglevd run` to the loop running, on a warm cache, and the
+    daemon's own warm-up figure (its `config` event's warm_up_s)."""
+    from maglevd.net.control_client import request
+    t0 = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", cfg, "--log", log],
+                            env=env, stderr=subprocess.DEVNULL)
+    while True:
+        try:
+            if request(control, {"cmd": "status"}, 0.2)["status"]["state"] == "running":
+                break
+        except Exception:
+            if proc.poll() is not None:
+                raise RuntimeError("the daemon exited during start") from None
+            time.sleep(0.01)
+    armed = time.monotonic() - t0
+    request(control, {"cmd": "stop"}, 5.0)
+    proc.wait(30)
+    from tests.mcap_read import read_log
+    import json
+    warm = [json.loads(e["detail"]).get("warm_up_s") for e in read_log(log, "/maglev/event") if e["kind"] == "config"]
+    return armed, warm[0] if warm else float("nan")
+
+
 def logger_capacity(width, seconds=3.0):
     from hal.sim_card import SimCard
     from maglevd.config.loader import defaults
@@ -125,9 +149,10 @@ def main():
                     f"daemon: {{fault_after_overruns: 1000000000}}\n")
         env = dict(os.environ, MAGLEVD_RUNTIME_DIR=os.path.join(d, "run"), PYTHONPATH=REPO)
         log = os.path.join(d, "bench.mcap")
+        control = f"ipc://{os.path.join(d, 'run', 'control.sock')}"
+        starts = [start_to_armed(cfg, env, control, os.path.join(d, f"warm{k}.mcap")) for k in range(3)]
         proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", cfg, "--log", log,
                                  "--duration", str(a.seconds)], env=env, stderr=subprocess.PIPE, text=True)
-        control = f"ipc://{os.path.join(d, 'run', 'control.sock')}"
         t0 = [0]
 
         def t0_fn():
@@ -178,6 +203,9 @@ def main():
     print(f"logger capacity: {cap:,.0f} samples/s = {cap / a.rate:.1f}x the loop rate "
           f"(every channel of the daemon's log, zstd)")
     print(f"realtime features: {(final or {}).get('realtime')}")
+    arm = sorted(s[0] for s in starts)
+    print(f"start to armed, warm cache (3 runs): median {arm[1]:.2f} s (min {arm[0]:.2f}, max {arm[2]:.2f}); "
+          f"the daemon's warm-up {sorted(s[1] for s in starts)[1]:.2f} s")
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ def daemon_env(tmp_path):
     }
     path = tmp_path / "daemon.yaml"
     path.write_text(yaml.safe_dump(cfg))
-    env = dict(os.environ, MAGLEVD_RUNTIME_DIR=str(rdir), PYTHONPATH=REPO)
+    env = dict(os.environ, MAGLEVD_RUNTIME_DIR=str(rdir), MAGLEVD_HOST_DIR=str(tmp_path / "host"), PYTHONPATH=REPO)
     env.pop("NOTIFY_SOCKET", None)
     return {"config": str(path), "env": env, "rdir": rdir, "telemetry": f"tcp://127.0.0.1:{port}",
             "control": f"ipc://{rdir}/control.sock", "log": str(tmp_path / "daemon.mcap"), "tmp": tmp_path}

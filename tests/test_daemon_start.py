@@ -87,3 +87,20 @@ def test_switch_while_faulted_chooses_what_runs_after_reset(daemon_env):
         assert p.stdout.startswith("state") and "Traceback" not in p.stderr, p.stderr
     finally:
         cli(env, "stop")
+
+
+def test_a_second_daemon_on_the_same_cpu_is_refused_naming_the_first(daemon_env):
+    env = daemon_env
+    r = cli(env, "start", "--config", env["config"], "--log", env["log"])
+    assert r.returncode == 0, r.stderr
+    try:
+        other = dict(env["env"], MAGLEVD_RUNTIME_DIR=str(env["tmp"] / "run2"))     # same host dir, other runtime dir
+        cfg = _config(env)
+        cfg["telemetry"] = {"endpoint": "tcp://127.0.0.1:0"}                        # not the same port: the CPU clashes
+        p = subprocess.run([sys.executable, "-m", "maglevd.cli", "run", "--config", _write(env, "two.yaml", cfg),
+                            "--log", str(env["tmp"] / "two.mcap"), "--duration", "1"], capture_output=True,
+                           text=True, env=other, cwd=REPO, timeout=120)
+        first = request(env["control"], {"cmd": "status"}, 5.0)["status"]["pid"]
+        assert p.returncode == 1 and f"pid {first}" in p.stderr and "daemon.cpu" in p.stderr, p.stderr
+    finally:
+        cli(env, "stop")

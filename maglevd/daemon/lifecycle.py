@@ -24,7 +24,7 @@ from hal.rt_clock import timespec
 from maglevd import __version__
 from maglevd.controllers import bank
 from maglevd.controllers.table import NAMES
-from maglevd.daemon import rt_host, runtime_dir
+from maglevd.daemon import host_lock, rt_host, runtime_dir
 from maglevd.daemon.control_api import ControlApi
 from maglevd.daemon.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
 from maglevd.daemon.status import telemetry_status
@@ -65,6 +65,7 @@ class Daemon:
         self.notifier = None
         self.telemetry = None
         self.final_fault = None
+        self.host_claim = None
         self._restore_throttling = None
         self.loop_error = None
         d = config["daemon"]
@@ -122,7 +123,8 @@ class Daemon:
         if d["rt_throttling"] == "disable":
             self.features["rt_throttling"], self._restore_throttling = rt_host.disable_throttling()
         else:
-            self.features["rt_throttling"] = rt_host.describe_throttling()
+            stale = rt_host.recover_throttling()       # left off by instances that were killed
+            self.features["rt_throttling"] = rt_host.describe_throttling() + (f" ({stale})" if stale else "")
 
     def _build(self):
         """The card, the loop's arrays and the shared arrays around them."""
@@ -181,6 +183,8 @@ class Daemon:
             self.telemetry = TelemetryPublisher(self.context, self.config, self.ring, self.loop.layout, self.status,
                                                 self.rate, self.loop.state_offsets(),
                                                 lambda: telemetry_status(self), bridge)
+            self.params[sh.P_NOTIFY_FD] = self.telemetry.wake_fd       # the loop wakes it (event-driven)
+            self.params[sh.P_NOTIFY_EVERY] = self.telemetry.step
         self._keep_threads_off_the_loop_cpu()
         self.drain.start()
         self.control.start()
@@ -190,9 +194,7 @@ class Daemon:
     def _keep_threads_off_the_loop_cpu(self):
         """The Python threads (created after this) stay off the CPU the loop pins itself to."""
         cpus = sorted(os.sched_getaffinity(0))
-        cpu = self.config["daemon"]["cpu"]
-        loop_cpu = cpus[-1] if cpu < 0 else cpu
-        others = set(cpus) - {loop_cpu}
+        others = set(cpus) - {host_lock.loop_cpu(self.config["daemon"]["cpu"])}
         if others:
             os.sched_setaffinity(0, others)
             self._loop_cpu_mask = set(cpus)
@@ -248,6 +250,13 @@ class Daemon:
         self.lock.acquire()
         self.notifier = Notifier()
         try:
+            # one host, several daemons: the loop CPU and every TCP port are claimed host-wide first,
+            # so a second instance is refused with the first one named
+            self.host_claim = host_lock.HostClaim.acquire(
+                host_lock.loop_cpu(self.config["daemon"]["cpu"]),
+                host_lock.ports_from_config(self.config, self.control_endpoint),
+                self.runtime_dir, self.config_source)
+            self.features["host_claim"] = self.host_claim.describe()
             self._check_endpoints()
             say("warming up: the loop's kernels (compiled once per machine, then loaded from the cache)")
             self._compile_s = self._warm_up()
@@ -276,6 +285,10 @@ class Daemon:
             self._shut_down()
             return EXIT_FAULT if faulted else EXIT_STOPPED
         finally:
-            rt_host.restore_throttling(self._restore_throttling)
+            restored = rt_host.restore_throttling(self._restore_throttling)
+            if restored:
+                say(f"RT throttling: {restored}")
+            if self.host_claim:
+                self.host_claim.release()
             self.notifier.close()
             self.lock.release()

@@ -7,6 +7,8 @@ Multipart [topic, payload], payload a msgpack map (README "Telemetry"):
 Never blocks the loop: it reads the shared ring, sends with NOBLOCK under a
 low high-water mark, and counts what it had to drop.
 """
+import os
+import select
 import threading
 import time
 
@@ -70,6 +72,9 @@ class TelemetryPublisher(threading.Thread):
         self.controller_offsets = controller_offsets     # bank index -> offset of its state in ctrl
         self.status_fn = status_fn
         self.bridge = bridge                             # maglevd.net.foxglove_bridge, or None
+        # the loop writes this eventfd every `step` samples (params P_NOTIFY_*): the
+        # publisher sleeps on it instead of polling
+        self.wake_fd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
         self.sent = 0
         self.dropped = 0
         self._halt = threading.Event()
@@ -98,10 +103,17 @@ class TelemetryPublisher(threading.Thread):
         cap = self.ring.shape[0]
         next_seq = None
         next_status = 0.0
+        poller = select.poll()
+        poller.register(self.wake_fd, select.POLLIN)
         while not self._halt.is_set():
+            if poller.poll(max(0.0, min(next_status - time.monotonic(), 0.1)) * 1000.0):
+                try:
+                    os.eventfd_read(self.wake_fd)
+                except BlockingIOError:
+                    pass
             head = int(self.status[CYCLES])
-            if next_seq is None:
-                next_seq = head
+            if next_seq is None:                       # the rows the loop wakes us for: multiples of step
+                next_seq = head + (-head) % self.step
             if head - next_seq > cap // 2:            # fell far behind: jump to the present
                 next_seq = head - (head % self.step)
             while next_seq < head:
@@ -113,8 +125,8 @@ class TelemetryPublisher(threading.Thread):
             if now >= next_status:
                 self._send(b"maglev/status", self.status_fn())
                 next_status = now + 0.5
-            self._halt.wait(0.001)
         self.sock.close(0)
+        os.close(self.wake_fd)
         if self.bridge is not None:
             self.bridge.stop()
 

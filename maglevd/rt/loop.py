@@ -15,6 +15,7 @@ from numba import njit
 
 from hal.rt_clock import monotonic_ns, sleep_until_ns
 from maglevd.rt.cycle import closure_jit
+from maglevd.rt.notify import notify
 from maglevd.controllers.bank import ACTIVE, G_BOUNDS, PENDING
 from maglevd.rt.shared import (
     APPLIED,
@@ -40,6 +41,9 @@ from maglevd.rt.shared import (
     P_FAULT_AFTER,
     P_GRACE,
     P_MAX_CYCLES,
+    P_NOTIFY_EVERY,
+    P_NOTIFY_FD,
+    P_ONE,
     P_PERIOD_NS,
     P_POLICY,
     P_SPIN_NS,
@@ -148,6 +152,8 @@ def make_realtime_loop(control_cycle, safe_output, tag):
                 status[EXEC_MAX] = exec_ns
             seq += 1
             status[CYCLES] = seq                      # publishes the row
+            if params[P_NOTIFY_FD] >= 0 and (seq - 1) % params[P_NOTIFY_EVERY] == 0:    # row seq-1 is due
+                notify(params[P_NOTIFY_FD], params[P_ONE:P_ONE + 1])
             deadline += period
             if end > deadline:                        # this cycle ran into the next one
                 status[OVERRUNS] += 1

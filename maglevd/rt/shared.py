@@ -48,8 +48,12 @@ MB_DATA = MAILBOX.size
 CMD_GAINS, CMD_SWITCH, CMD_RESET = 1, 2, 3
 
 PARAMS = ArrayLayout([("period_ns", 1), ("spin_ns", 1), ("policy", 1), ("fault_after", 1), ("grace", 1),
-                      ("max_cycles", 1)])
-P_PERIOD_NS, P_SPIN_NS, P_POLICY, P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES = PARAMS.offsets(*PARAMS.names())
+                      ("max_cycles", 1),
+                      ("notify_fd", 1),         # eventfd the loop wakes the telemetry with (-1: none)
+                      ("notify_every", 1),      # ... every this many samples
+                      ("one", 1)])              # the value written (1)
+(P_PERIOD_NS, P_SPIN_NS, P_POLICY, P_FAULT_AFTER, P_GRACE, P_MAX_CYCLES, P_NOTIFY_FD, P_NOTIFY_EVERY,
+ P_ONE) = PARAMS.offsets(*PARAMS.names())
 N_PARAMS = PARAMS.size
 POLICY_SKIP, POLICY_CATCH_UP = 0, 1
 

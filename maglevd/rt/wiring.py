@@ -93,4 +93,5 @@ def loop_params(config, max_cycles, rt_throttled):
     p[sh.P_FAULT_AFTER] = d["fault_after_overruns"]
     p[sh.P_GRACE] = int(d["grace_s"] * rate)
     p[sh.P_MAX_CYCLES] = max_cycles
+    p[sh.P_NOTIFY_FD], p[sh.P_NOTIFY_EVERY], p[sh.P_ONE] = -1, 1, 1     # set by the telemetry publisher
     return p
