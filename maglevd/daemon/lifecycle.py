@@ -40,6 +40,7 @@ from maglevd.safety import faults
 from maglevd.safety.monitor import S_LATCH
 
 EXIT_STOPPED, EXIT_FAULT = 0, 3
+GIL_SWITCH_S = 0.0002
 
 
 def say(message):
@@ -163,7 +164,10 @@ class Daemon:
         return log
 
     def _start_io_threads(self):
-        """Logger, control server and telemetry (and Foxglove), all before the loop."""
+        """Logger, control server and telemetry (and Foxglove), all before the loop.
+        The GIL's switch interval goes from 5 ms to GIL_SWITCH_S: a publisher woken
+        by the loop would otherwise wait up to 5 ms for the logger's encoding."""
+        sys.setswitchinterval(GIL_SWITCH_S)
         lg = self.config["log"]
         self.drain = LogDrain(self._open_log, self.ring, self.status, self.loop.safety[1], lg["chunk_samples"],
                               int(lg["rotate_mb"] * 1e6), lg["rotate_s"], LogLimits.from_config(self.log_path, lg))

@@ -14,5 +14,7 @@ SECTIONS = {
         "allow_remote": Param(False, "bool", "", "permit binding other than loopback or ipc"),
         "rate_hz": Param(1000.0, "float", "Hz", "decimated sample rate", gt=0.0, max=20000.0),
         "hwm": Param(100, "int", "", "send high-water mark (messages); beyond it samples are dropped", min=1),
+        "priority": Param(10, "int", "", "SCHED_FIFO priority of the publisher thread (below the loop's, on "
+                          "the other CPU); 0 = SCHED_OTHER", min=0, max=98),
     },
 }

@@ -75,6 +75,7 @@ class TelemetryPublisher(threading.Thread):
         # the loop writes this eventfd every `step` samples (params P_NOTIFY_*): the
         # publisher sleeps on it instead of polling
         self.wake_fd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
+        self.priority = tel["priority"]
         self.sent = 0
         self.dropped = 0
         self._halt = threading.Event()
@@ -98,8 +99,20 @@ class TelemetryPublisher(threading.Thread):
         except zmq.Again:
             self.dropped += 1
 
+    def _raise_priority(self):
+        """SCHED_FIFO at telemetry.priority for this thread (on the Python CPU, not the
+        loop's): woken by the loop, it must not wait a scheduler tick behind the
+        logger's compression.  Its work is small (~30 us per sample sent)."""
+        if self.priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        except (PermissionError, OSError):
+            pass
+
     def run(self):
         from maglevd.rt.shared import CYCLES
+        self._raise_priority()
         cap = self.ring.shape[0]
         next_seq = None
         next_status = 0.0
