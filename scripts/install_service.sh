@@ -38,6 +38,33 @@ if [ -z "$DESTDIR" ] && [ "$(id -u)" -ne 0 ]; then
 fi
 
 # 1. The unit file.
+BIN_PATH="$DESTDIR$BIN"
+if [ ! -x "$BIN_PATH" ]; then
+    warn "$BIN does not exist yet: install maglevd system-wide (e.g. 'sudo pip install $REPO' with a"
+    warn "Python outside /home and /root), or link it: sudo ln -s /path/to/venv/bin/maglevd $BIN"
+else
+    REAL=$(readlink -f "$BIN_PATH" || printf '%s' "$BIN_PATH")
+    INTERP=$(head -n 1 "$REAL" 2>/dev/null | sed -n 's/^#! *\([^ ]*\).*/\1/p')
+    # a venv's python is a link to the interpreter it was made from (a pyenv build
+    # under /root, say): follow it, and the venv's home, to where the files really are
+    INTERP_REAL=$(readlink -f "$INTERP" 2>/dev/null || printf '%s' "$INTERP")
+    VENV_HOME=$(sed -n 's/^home *= *//p' "$(dirname "$(dirname "$INTERP")")/pyvenv.cfg" 2>/dev/null || true)
+    HIDDEN=""
+    for p in "$REAL" "$INTERP" "$INTERP_REAL" "$VENV_HOME"; do
+        case "$p" in
+            /home/*|/root/*|/run/user/*) HIDDEN="$HIDDEN $p";;
+        esac
+    done
+    if [ -n "$HIDDEN" ]; then
+        warn "$BIN runs from$HIDDEN, which ProtectHome=yes hides from the service: it would fail"
+        warn "with status 203/EXEC.  Make the venv from a Python outside /home and /root, e.g."
+        warn "    /usr/bin/python3 -m venv /opt/maglevd && /opt/maglevd/bin/pip install $REPO"
+        warn "    ln -sf /opt/maglevd/bin/maglevd $BIN"
+        [ "${FORCE:-0}" = 1 ] || die "not installing a unit that cannot start (FORCE=1 installs it anyway)"
+    fi
+fi
+
+# 4. Tell systemd, if it is running here.
 install -d -m 0755 "$(dirname "$UNIT_DST")"
 if [ -f "$UNIT_DST" ] && cmp -s "$UNIT_SRC" "$UNIT_DST"; then
     say "unit:   $UNIT_DST (unchanged)"
@@ -60,22 +87,6 @@ fi
 # 3. The executable the unit runs.  ProtectHome=yes hides /home, /root and
 #    /run/user from the service, so neither maglevd nor its Python may live there
 #    (a pyenv or a venv in a home directory will not start).
-BIN_PATH="$DESTDIR$BIN"
-if [ ! -x "$BIN_PATH" ]; then
-    warn "$BIN does not exist yet: install maglevd system-wide (e.g. 'sudo pip install $REPO' with a"
-    warn "Python outside /home and /root), or link it: sudo ln -s /path/to/venv/bin/maglevd $BIN"
-else
-    REAL=$(readlink -f "$BIN_PATH" || printf '%s' "$BIN_PATH")
-    INTERP=$(head -n 1 "$REAL" 2>/dev/null | sed -n 's/^#! *\([^ ]*\).*/\1/p')
-    for p in "$REAL" "$INTERP"; do
-        case "$p" in
-            /home/*|/root/*|/run/user/*)
-                warn "$BIN resolves to $p, which ProtectHome=yes hides from the service";;
-        esac
-    done
-fi
-
-# 4. Tell systemd, if it is running here.
 if [ -z "$DESTDIR" ] && [ "$(cat /proc/1/comm 2>/dev/null || true)" = systemd ] && [ -d /run/systemd/system ]; then
     systemctl daemon-reload
     say "systemd: daemon-reload done"

@@ -217,7 +217,9 @@ class Daemon:
             self.status[sh.STATE] = sh.FAULT
 
     def _start_watchdog(self):
-        """WATCHDOG=1 only while the loop's heartbeat moves and it is running."""
+        """WATCHDOG=1 only while the loop's heartbeat moves: a stalled loop is killed
+        by systemd (and restarted), a faulted loop that still cycles is not (its
+        outputs are safe and it waits for a reset)."""
         interval = watchdog_interval_s()
         if not interval:
             return None
@@ -225,7 +227,7 @@ class Daemon:
 
         def fresh():
             now = int(self.status[sh.CYCLES])
-            ok = now != last[0] and int(self.status[sh.STATE]) == sh.RUNNING
+            ok = now != last[0] and int(self.status[sh.STATE]) in (sh.RUNNING, sh.FAULT)
             last[0] = now
             return ok
         pinger = WatchdogPinger(self.notifier, interval, fresh)

@@ -1,0 +1,160 @@
+"""The service under a real systemd (PID 1 of a private namespace, tests/systemd/ns.sh),
+installed as a user would: a venv from /usr/bin/python3 in /opt, linked into
+/usr/local/bin, then scripts/install_service.sh.  Skipped, saying why, only where
+the namespace cannot be made (not root, no unshare or systemd)."""
+import json
+import os
+import shutil
+import subprocess
+import time
+
+import pytest
+import yaml
+
+from tests.conftest import REPO
+
+NS = os.path.join(REPO, "tests", "systemd", "ns.sh")
+CONFIG = "/etc/maglevd/maglevd.yaml"
+
+
+def _why_not():
+    if os.geteuid() != 0:
+        return "needs root to make a PID + mount namespace"
+    for tool in ("unshare", "nsenter", "/lib/systemd/systemd", "/usr/bin/python3"):
+        if not shutil.which(tool) and not os.path.exists(tool):
+            return f"{tool} is not installed"
+    return None
+
+
+class Systemd:
+    def __init__(self, d):
+        self.d = d
+        r = subprocess.run([NS, "boot", str(d)], capture_output=True, text=True, timeout=180)
+        if r.returncode != 0:
+            pytest.skip(f"the namespace cannot be made here: {r.stderr.strip()[-500:]}")
+        self.pid = r.stdout.strip().splitlines()[-1]
+
+    def run(self, *cmd, timeout=120, check=True, input=None):
+        r = subprocess.run(["nsenter", "-t", self.pid, "-m", "-p", *cmd], capture_output=True, text=True,
+                           timeout=timeout, input=input)
+        if check and r.returncode != 0:
+            raise AssertionError(f"{' '.join(cmd)}: exit {r.returncode}\n{r.stdout}\n{r.stderr}")
+        return r
+
+    def write(self, path, text):
+        self.run("sh", "-c", f"cat > {path}", input=text)
+
+    def show(self, *props):
+        out = self.run("systemctl", "show", "maglevd", "-p", ",".join(props)).stdout
+        return dict(line.split("=", 1) for line in out.strip().splitlines())
+
+    def status(self):
+        r = self.run("/usr/local/bin/maglevd", "status", "--json", "--runtime-dir", "/run/maglevd", check=False,
+                     timeout=30)
+        return json.loads(r.stdout) if r.returncode == 0 else None
+
+    def wait(self, what, condition, timeout_s):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            value = condition()
+            if value:
+                return value
+            time.sleep(0.5)
+        raise AssertionError(f"timed out waiting for {what}; journal:\n{self.journal()[-3000:]}")
+
+    def journal(self):
+        return self.run("journalctl", "-u", "maglevd", "--no-pager", "-o", "cat", check=False).stdout
+
+    def poweroff(self):
+        subprocess.run(["nsenter", "-t", self.pid, "-m", "-p", "systemctl", "poweroff"], capture_output=True,
+                       timeout=30)
+        for _ in range(40):
+            if not os.path.exists(f"/proc/{self.pid}"):
+                return
+            time.sleep(0.5)
+        subprocess.run(["kill", "-9", self.pid], capture_output=True)
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    why = _why_not()
+    if why:
+        pytest.skip(why)
+    d = tmp_path_factory.mktemp("systemd")
+    src = d / "src"
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv*", "__pycache__", "build",
+                                                             "*.egg-info", "*.mcap"))
+    sd = Systemd(d / "ns")
+    try:
+        sd.run("/usr/bin/python3", "-m", "venv", "/opt/maglevd")
+        sd.run("/opt/maglevd/bin/pip", "install", "-q", str(src), timeout=900)
+        sd.run("ln", "-sf", "/opt/maglevd/bin/maglevd", "/usr/local/bin/maglevd")
+        r = sd.run("sh", str(src / "scripts" / "install_service.sh"))
+        assert "daemon-reload done" in r.stdout, r.stdout + r.stderr
+        base = yaml.safe_load(open(src / "configs" / "default.yaml"))
+        base["loop"] = {"rate_hz": 10000.0}
+        base["telemetry"] = {"endpoint": "tcp://127.0.0.1:0"}
+        sd.base_config = base
+        yield sd
+    finally:
+        sd.poweroff()
+
+
+def _config(sd, events=()):
+    cfg = dict(sd.base_config, sim={"events": list(events)})
+    sd.write(CONFIG, yaml.safe_dump(cfg))
+
+
+def test_the_installed_unit_runs_levitating_and_stops_with_its_log_complete(installed):
+    sd = installed
+    _config(sd)
+    sd.run("systemctl", "start", "maglevd", timeout=300)          # Type=notify: returns at READY=1
+    st = sd.status()
+    assert st and st["state"] == "running" and st["fault"] is None, st        # active only once armed
+    show = sd.show("ActiveState", "StatusText", "NRestarts")
+    assert show["ActiveState"] == "active" and "running at 10000 Hz" in show["StatusText"], show
+    assert "STATUS" not in show["StatusText"]
+    assert "running at 10000 Hz" in sd.run("systemctl", "status", "maglevd", "--no-pager", check=False).stdout
+    time.sleep(2.0)
+    assert sd.status()["state"] == "running"                      # levitating: no fault
+    sd.run("systemctl", "stop", "maglevd", timeout=60)
+    assert sd.show("ActiveState")["ActiveState"] in ("inactive", "deactivating")
+    logs = sorted(p for p in (sd.d / "ns" / "up_var" / "log" / "maglevd").glob("maglevd*.mcap"))
+    assert logs, "no log in /var/log/maglevd"
+    from maglevd.log.reader import Log
+    with Log(str(logs[-1])) as log:                                  # complete: summary and footer written
+        kinds = [e["kind"] for e in log.events()]
+    assert "start" in kinds and "stop" in kinds
+    journal = sd.journal()
+    assert "maglevd: warming up" in journal and "maglevd: running" in journal
+
+
+def test_a_faulted_loop_that_still_cycles_is_not_killed_and_resets(installed):
+    sd = installed
+    _config(sd, [{"t": 2.0, "kind": "sensor_dropout", "channel": 1, "value": 0.0, "duration": 1.0}])
+    sd.run("systemctl", "start", "maglevd", timeout=300)
+    try:
+        sd.wait("the fault", lambda: (sd.status() or {}).get("state") == "fault", 30)
+        time.sleep(5.0)                                              # > WatchdogSec=2
+        show = sd.show("ActiveState", "NRestarts")
+        assert show == {"ActiveState": "active", "NRestarts": "0"}, show
+        r = sd.run("/usr/local/bin/maglevd", "reset", "--runtime-dir", "/run/maglevd", check=False)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert sd.status()["state"] == "running"
+    finally:
+        sd.run("systemctl", "stop", "maglevd", timeout=60, check=False)
+
+
+def test_a_stalled_loop_is_killed_by_the_watchdog_and_restarted_levitating(installed):
+    sd = installed
+    _config(sd, [{"t": 3.0, "kind": "card_hang", "value": 6.0}])   # the card stops answering for 6 s
+    sd.run("systemctl", "start", "maglevd", timeout=300)
+    try:
+        _config(sd)                                                  # the restart reads a config without the hang
+        sd.wait("the watchdog's restart", lambda: int(sd.show("NRestarts")["NRestarts"]) >= 1, 60)
+        sd.wait("the restarted daemon", lambda: (sd.status() or {}).get("state") == "running", 120)
+        assert "Watchdog timeout" in sd.run("journalctl", "--no-pager", "-u", "maglevd", check=False).stdout
+        time.sleep(1.0)
+        assert sd.status()["fault"] is None
+    finally:
+        sd.run("systemctl", "stop", "maglevd", timeout=60, check=False)
