@@ -30,7 +30,7 @@ from maglevd.log.reader import Log, LogError
 from maglevd.log.sample_log import SampleLog
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.safety.monitor import L_REARM, latch, try_reset
+from maglevd.safety.monitor import latch, try_reset
 from maglevd.tools.export import export_log
 from maglevd.tools.plot import MIN_ZOOM_SAMPLES, PANELS, figure, plot_log, zoom_window
 from maglevd.tools.report import analyse, report_json
@@ -101,7 +101,7 @@ class DaemonStyleLog:
 
     def reset(self):
         cleared = faults.describe(self.loop.safety[1])
-        assert try_reset(self.loop.safety[1], self.loop.safety[0][L_REARM])
+        assert try_reset(self.loop.safety[0], self.loop.safety[1])
         _, fresh = bank.make_bank_arrays(self.config, active=int(self.gains[bank.ACTIVE]))
         self.state[:] = fresh
         self.event("reset", {"cleared": cleared})

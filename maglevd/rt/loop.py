@@ -58,7 +58,7 @@ from maglevd.rt.shared import (
     T0_NS,
 )
 from maglevd.safety import faults
-from maglevd.safety.monitor import L_REARM, latch, try_reset
+from maglevd.safety.monitor import latch, try_reset
 
 
 @njit(cache=True, nogil=True)
@@ -66,7 +66,7 @@ def _apply_mailbox(mailbox, gains, state, safety, status, seq):
     kind = int(mailbox[MB_KIND])
     index = int(mailbox[MB_INDEX])
     if kind == CMD_RESET:                       # payload: a fresh controller state
-        if try_reset(safety[1], safety[0][L_REARM]):
+        if try_reset(safety[0], safety[1]):
             for j in range(int(mailbox[MB_LEN])):
                 state[j] = mailbox[MB_DATA + j]
             status[FAULT_CODE] = 0

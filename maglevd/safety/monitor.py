@@ -21,9 +21,12 @@ LIMITS = ArrayLayout([
     ("coil_l", 5),
     ("k_a", 1), ("clamp", 1), ("dt", 1), ("coil_a", 1), ("coil_frac", 1), ("coil_n", 1),
     ("rearm", 1),               # samples of lift-off hold-off after a reset
+    ("stop_lateral", 1),        # m, the lateral clearance to the stops: a lateral sensor there is at its rail
 ])
 (L_ENABLED, L_V_MIN, L_V_MAX, L_RANGE_N, L_STUCK_N, L_JUMP, L_JUMP_N, L_TRAVEL_N, L_TRAVEL, L_COIL_R, L_COIL_L,
- L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N, L_REARM) = LIMITS.offsets(*LIMITS.names())
+ L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N, L_REARM, L_STOP_LATERAL) = LIMITS.offsets(*LIMITS.names())
+LATERAL_SENSORS = (0, 2)        # h1, h3 (paper 001 eq. 13); h2, h4, h5 are vertical
+RAIL_TOLERANCE = 0.1e-3         # m: within this of the stop clearance a lateral sensor is "at the stop"
 N_LIMITS = LIMITS.size
 
 STATE = ArrayLayout([
@@ -63,6 +66,7 @@ def build_limits(config):
     lim[L_COIL_A], lim[L_COIL_FRAC] = sf["coil_threshold_a"], sf["coil_fraction"]
     lim[L_COIL_N] = max(1, round(sf["coil_ms"] * 1e-3 * rate))
     lim[L_REARM] = round(sf["rearm_s"] * rate)
+    lim[L_STOP_LATERAL] = sf["stop_lateral_m"]
     return lim
 
 
@@ -101,13 +105,13 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
     if ch >= 0:
         latch(state, faults.NON_FINITE, ch, seq)
     holdoff = state[S_HOLDOFF] > 0.0
-    if holdoff:                                 # lifting off the stops after a reset
+    if holdoff:                                 # lifting off the stops after a reset: range, stuck, travel wait
         state[S_HOLDOFF] -= 1.0
     ch = checks.sensor_range(adc, adc_lsb, lim[L_V_MIN], lim[L_V_MAX], lim[L_RANGE_N], state, S_RANGE)
     if ch >= 0 and not holdoff:
         latch(state, faults.SENSOR_RANGE, ch, seq)
     ch = checks.sensor_stuck(adc, lim[L_STUCK_N], state, S_STUCK, S_LAST_CODE)
-    if ch >= 0:
+    if ch >= 0 and not holdoff:                 # a sensor at its rail on the stop reads a constant code
         latch(state, faults.SENSOR_STUCK, ch, seq)
     # the carrier may move further when more time passed (a late cycle, a stall)
     steps = dt / lim[L_DT] if dt > lim[L_DT] else 1.0
@@ -138,11 +142,36 @@ def _active(state, start, channel):
 
 
 @njit(cache=True, nogil=True)
-def cause_present(state):
+def _vertical_sensors_live(state):
+    """The vertical gap sensors are in range and not stuck: the carrier is seen."""
+    for j in range(5):
+        if j != LATERAL_SENSORS[0] and j != LATERAL_SENSORS[1]:
+            if state[S_RANGE + j] > 0.0 or state[S_STUCK + j] > 0.0:
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def explained_by_a_stop(lim, state, ch):
+    """A lateral sensor at its rail while the vertical sensors are live: in the safe
+    state the carrier rests on a lateral stop (X and theta are unstable at 0 V,
+    paper 000 §II), where a lateral sensor reads its rail; the geometry explains it,
+    so it is not a dead sensor.  (A sensor that really died at its rail is caught
+    again once the lift-off hold-off after the reset ends.)"""
+    if ch != LATERAL_SENSORS[0] and ch != LATERAL_SENSORS[1]:
+        return False
+    return abs(state[S_LAST_GAP + ch]) >= lim[L_STOP_LATERAL] - RAIL_TOLERANCE and _vertical_sensors_live(state)
+
+
+@njit(cache=True, nogil=True)
+def cause_present(lim, state):
     """True while the condition that latched the fault still holds (a reset must
     wait).  A carrier resting on its stops after the safe state is not a cause:
-    range and travel are held off while it lifts off (safety.rearm_s)."""
+    a lateral sensor at its rail there is explained by the stop, and range,
+    stuck and travel are held off while it lifts off (safety.rearm_s)."""
     code, ch = int(state[S_LATCH]), int(state[S_CHANNEL])
+    if code in (faults.SENSOR_RANGE, faults.SENSOR_STUCK, faults.SENSOR_JUMP) and explained_by_a_stop(lim, state, ch):
+        return False
     if code == faults.SENSOR_RANGE:
         return _active(state, S_RANGE, ch)
     if code == faults.SENSOR_STUCK:
@@ -156,13 +185,14 @@ def cause_present(state):
 
 
 @njit(cache=True, nogil=True)
-def try_reset(state, holdoff_samples):
-    """Clear the latch if its cause is gone; returns True when cleared."""
-    if cause_present(state):
+def try_reset(lim, state):
+    """Clear the latch if its cause is gone, and hold range, stuck and travel off for
+    the lift-off (lim[L_REARM] samples); returns True when cleared."""
+    if cause_present(lim, state):
         return False
     state[S_LATCH] = 0.0
     state[S_CHANNEL] = -1.0
-    state[S_HOLDOFF] = holdoff_samples
+    state[S_HOLDOFF] = lim[L_REARM]
     for k in range(5):                          # every debounce counter but jump's
         state[S_RANGE + k] = 0.0
         state[S_STUCK + k] = 0.0

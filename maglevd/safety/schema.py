@@ -18,7 +18,9 @@ SECTIONS = {
         "coil_threshold_a": _pos(0.05, "A", "current monitor vs RL model residual that counts"),
         "coil_fraction": Param(0.2, "float", "", "plus this fraction of the modelled current", min=0.0),
         "coil_ms": _pos(2.0, "ms", "how long the residual must persist"),
-        "rearm_s": Param(0.5, "float", "s", "after a reset, range and travel are not checked this long (the "
-                         "carrier lifts off its stops)", min=0.0),
+        "rearm_s": Param(0.5, "float", "s", "after a reset, range, stuck and travel are not checked this long "
+                         "(the carrier lifts off its stops)", min=0.0),
+        "stop_lateral_m": _pos(1.0e-3, "m", "the stage's lateral clearance to its stops: a lateral sensor within "
+                               "0.1 mm of it while the vertical sensors are live is resting on a stop, not dead"),
     },
 }

@@ -21,7 +21,7 @@ from maglevd.controllers.table import NAMES
 from maglevd.log.reader import Log, LogError
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.safety.monitor import L_REARM, latch, try_reset
+from maglevd.safety.monitor import latch, try_reset
 
 
 @dataclass
@@ -99,7 +99,7 @@ def verify_log(path):
             if kind == "overruns":
                 latch(safety[1], faults.OVERRUNS, -1, s1 - 1)
             elif kind == "reset":
-                if not try_reset(safety[1], safety[0][L_REARM]):
+                if not try_reset(safety[0], safety[1]):
                     return VerifyResult(False, s1, n, f"the log resets a fault at sample {s1} that the "
                                                       "re-run still sees: the log and the controller disagree")
                 _, fresh = bank.make_bank_arrays(live_config, active=int(gains[bank.ACTIVE]))
