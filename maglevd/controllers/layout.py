@@ -14,6 +14,7 @@ COMMON_GAINS = ArrayLayout([
     ("i_max", 5),               # A, current command limit per coil
     ("ref", 5),                 # reference pose (m, rad)
     ("exc", 7),                 # excitation: dof, kind, amplitude, f0, f1, start, duration
+    ("ref_rate", 5),            # m/s, rad/s: the reference follows a change at most this fast; 0 = a step
 ])
 
 # state every current-commanding controller has

@@ -1,4 +1,9 @@
-"""Reference pose: fixed offsets plus an optional excitation on one DOF.
+"""Reference pose: fixed offsets, reached at a limited rate, plus an optional
+excitation on one DOF.
+
+A change of the offsets (a gains change, the daemon parking the carrier on a
+stop) is followed at most `rate` per second per DOF (m/s, rad/s; 0: at once,
+a step); the first sample starts at the offsets.
 
 Excitation (for closed-loop frequency responses): kind 1 = logarithmic chirp
 from f0 to f1 Hz over the duration (equal time per decade, so the low
@@ -14,10 +19,15 @@ CHIRP, SINE = 1, 2
 
 
 @njit(cache=True, nogil=True)
-def reference(t, ref0, exc, ref):
-    for i in range(5):
-        ref[i] = ref0[i]
+def reference(t, ref0, exc, ref, rate, dt, started):
     dof = int(exc[EXC_DOF])
+    for i in range(5):
+        if not started or rate[i] <= 0.0 or dof >= 0:
+            ref[i] = ref0[i]
+        else:                                   # slew-rate limited towards the offsets
+            step = ref0[i] - ref[i]
+            lim = rate[i] * dt
+            ref[i] += min(max(step, -lim), lim)
     if dof < 0:
         return
     tau = t - exc[EXC_START]

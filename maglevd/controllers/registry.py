@@ -38,6 +38,7 @@ def _fill_common(config, gains):
     g("v_clamp")[:] = cl["clamp_v"]
     g("i_max")[:] = cl["current_limit"]
     g("ref")[:] = [c["reference"][n] for n in DOF_NAMES]
+    g("ref_rate")[:] = [c["reference_rate"][n] for n in DOF_NAMES]
     exc = c["excitation"]
     dof = -1 if exc["dof"] == "none" else DOF_NAMES.index(exc["dof"])
     g("exc")[:] = (dof, 1 if exc["kind"] == "chirp" else 2, exc["amplitude"], exc["f0_hz"], exc["f1_hz"],

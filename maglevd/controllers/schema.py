@@ -48,6 +48,9 @@ SECTIONS = {
         },
         "reference": {name: Param(0.0, "float", dof_unit(name), "reference pose", min=-2e-3, max=2e-3)
                       for name in DOF_NAMES},
+        "reference_rate": {name: Param(0.0, "float", dof_unit(name) + "/s", "the reference follows a change of "
+                                       "controller.reference at most this fast; 0 = a step", min=0.0)
+                           for name in DOF_NAMES},
         "excitation": {
             "dof": Param("none", "str", "", "DOF the reference excitation is added to", choices=("none",) + DOF_NAMES),
             "kind": Param("chirp", "str", "", "logarithmic chirp f0->f1, or sine at f0", choices=("chirp", "sine")),

@@ -16,6 +16,7 @@ from maglevd.rt.kinematics import currents_from_modal
 G_DT, G_VEL_W, G_VEL_ZETA = G.offset("dt"), G.offset("vel_w"), G.offset("vel_zeta")
 G_CUR_KP, G_CUR_KI, G_CUR_FF = G.offset("cur_kp"), G.offset("cur_ki"), G.offset("cur_ff")
 G_V_CLAMP, G_I_MAX, G_REF, G_EXC = G.offset("v_clamp"), G.offset("i_max"), G.offset("ref"), G.offset("exc")
+G_REF_RATE = G.offset("ref_rate")
 S_POSE_F, S_VEL, S_REF, S_U = S.offset("pose_f"), S.offset("vel"), S.offset("ref"), S.offset("u")
 S_I_CMD, S_CUR_INT, S_STARTED = S.offset("i_cmd"), S.offset("cur_int"), S.offset("started")
 
@@ -23,7 +24,8 @@ S_I_CMD, S_CUR_INT, S_STARTED = S.offset("i_cmd"), S.offset("cur_int"), S.offset
 @njit(cache=True, nogil=True)
 def begin(t, pose, gains, state):
     """Reference and pose-rate estimate for this sample, into the state."""
-    reference(t, gains[G_REF:G_REF + 5], gains[G_EXC:G_EXC + 7], state[S_REF:S_REF + 5])
+    reference(t, gains[G_REF:G_REF + 5], gains[G_EXC:G_EXC + 7], state[S_REF:S_REF + 5],
+              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_DT], state[S_STARTED] != 0.0)
     velocity_step(pose, gains[G_VEL_W], gains[G_VEL_ZETA], gains[G_DT], state, S_POSE_F, S_VEL,
                   state[S_STARTED] != 0.0)
     state[S_STARTED] = 1.0

@@ -97,6 +97,15 @@ class ControlApi:
         self.d.drain.event("reset", {"cleared": fault, "sample": sample}, t=self._sample_time(sample))
         return {"ok": True, "applied_at_sample": sample, "cleared": fault}
 
+    def hold_off(self, seconds):
+        """Hold the range, stuck and travel checks off for `seconds` (the daemon's park:
+        the carrier is steered onto a stop, where they would trip); None if not running."""
+        samples = round(seconds * self.d.rate)
+        sample = self._post(sh.CMD_HOLD_OFF, 0, [samples])
+        if sample is not None:                   # verify replays it
+            self.d.drain.event("hold_off", {"samples": samples, "sample": sample}, t=self._sample_time(sample))
+        return sample
+
     def request_stop(self, reason):
         self.d.request_stop(reason)
 

@@ -41,6 +41,8 @@ from maglevd.safety.monitor import S_LATCH
 
 EXIT_STOPPED, EXIT_FAULT = 0, 3
 GIL_SWITCH_S = 0.0002
+PARK_TOLERANCE_M = 20e-6        # the pose is on the stop within this
+PARK_SETTLE_S = 0.1             # held there this long before 0 V
 
 
 def say(message):
@@ -67,6 +69,7 @@ class Daemon:
         self.telemetry = None
         self.final_fault = None
         self.host_claim = None
+        self._park = None
         self._restore_throttling = None
         self.loop_error = None
         d = config["daemon"]
@@ -89,10 +92,53 @@ class Daemon:
 
     # -- what the control API and the status read ------------------------------------
     def request_stop(self, reason):
+        """Stop: park the carrier first when that is possible (daemon.park_on_stop),
+        then the loop drives the outputs safe and returns.  A second request while
+        parking stops at once."""
         self.stop_reason = self.stop_reason or reason
-        self.status[sh.STOP_REQUEST] = 1
+        if self._park is None and self._can_park():
+            self._park = threading.Thread(target=self._park_then_stop, name="maglevd-park", daemon=True)
+            self._park.start()
+        else:
+            self.status[sh.STOP_REQUEST] = 1
         if self.notifier:
             self.notifier.stopping()
+
+    def _can_park(self):
+        if not self.config["daemon"]["park_on_stop"] or int(self.status[sh.STATE]) != sh.RUNNING:
+            return False
+        return self.active_index() in self.loop.state_offsets()       # a controller with a reference runs
+
+    def _park_then_stop(self):
+        """Steer the carrier onto its -X stop: the range, stuck and travel checks are
+        held off (the stop lies beyond the travel limit, and a lateral sensor reads
+        its rail there), the reference X goes to the stop at daemon.park_speed
+        (controllers.reference rate limit), and once the pose is there the loop stops
+        (0 V): the carrier touches the stop at that speed instead of falling onto it
+        from the operating point.  Its progress is logged."""
+        stop = self.config["safety"]["stop_lateral_m"]
+        speed = self.config["daemon"]["park_speed"]
+        pose_x = self.loop.layout.pose.start
+        x0 = float(self.ring[(int(self.status[sh.CYCLES]) - 1) % self.ring.shape[0], pose_x])
+        duration = abs(x0 + stop) / speed + PARK_SETTLE_S + 1.0
+        reply = {"ok": False, "error": "the loop is not running"}
+        if self.control_api.hold_off(duration + 0.5) is not None:        # the stop is beyond the travel limit
+            reply = self.control_api.set_gains({"controller.reference.X": -stop,
+                                                "controller.reference_rate.X": speed})
+        parked = False
+        if reply.get("ok"):
+            deadline = time.monotonic() + duration
+            while time.monotonic() < deadline and int(self.status[sh.STATE]) == sh.RUNNING:
+                x = float(self.ring[(int(self.status[sh.CYCLES]) - 1) % self.ring.shape[0], pose_x])
+                if x <= -stop + PARK_TOLERANCE_M:
+                    time.sleep(PARK_SETTLE_S)
+                    parked = True
+                    break
+                time.sleep(0.005)
+        self.drain.event("park", {"parked": parked, "stop": "-X", "speed_m_s": speed,
+                                  "from_x_m": x0, "error": reply.get("error")})
+        say("carrier parked on its -X stop" if parked else "could not park the carrier; outputs to 0 V")
+        self.status[sh.STOP_REQUEST] = 1
 
     def active_index(self):
         """Table index of the controller running now."""
@@ -173,7 +219,8 @@ class Daemon:
                               int(lg["rotate_mb"] * 1e6), lg["rotate_s"], LogLimits.from_config(self.log_path, lg))
         self.drain.event("config", {"warm_up_s": round(self._compile_s, 3), "controller": NAMES[self.active_index()]})
         self.context = zmq.Context()
-        self.control = ControlServer(self.context, self.control_endpoint, ControlApi(self))
+        self.control_api = ControlApi(self)
+        self.control = ControlServer(self.context, self.control_endpoint, self.control_api)
         path = runtime_dir.ipc_path(self.control_endpoint)
         if path:
             os.chmod(path, 0o600)

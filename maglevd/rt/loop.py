@@ -22,6 +22,7 @@ from maglevd.rt.shared import (
     APPLIED_SAMPLE,
     ARMED,
     CMD_GAINS,
+    CMD_HOLD_OFF,
     CMD_RESET,
     CMD_SWITCH,
     CONSECUTIVE,
@@ -58,7 +59,7 @@ from maglevd.rt.shared import (
     T0_NS,
 )
 from maglevd.safety import faults
-from maglevd.safety.monitor import latch, try_reset
+from maglevd.safety.monitor import S_HOLDOFF, latch, try_reset
 
 
 @njit(cache=True, nogil=True)
@@ -79,6 +80,8 @@ def _apply_mailbox(mailbox, gains, state, safety, status, seq):
         start = G_BOUNDS[index]
         for j in range(int(mailbox[MB_LEN])):
             gains[start + j] = mailbox[MB_DATA + j]
+    elif kind == CMD_HOLD_OFF:
+        safety[1][S_HOLDOFF] = mailbox[MB_DATA]
     elif kind == CMD_SWITCH:
         if index != int(gains[ACTIVE]):
             gains[PENDING] = gains[ACTIVE] + 1.0

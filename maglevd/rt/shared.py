@@ -46,6 +46,7 @@ MAILBOX = ArrayLayout([("seq", 1), ("kind", 1), ("index", 1), ("len", 1)])     #
 MB_SEQ, MB_KIND, MB_INDEX, MB_LEN = MAILBOX.offsets(*MAILBOX.names())
 MB_DATA = MAILBOX.size
 CMD_GAINS, CMD_SWITCH, CMD_RESET = 1, 2, 3
+CMD_HOLD_OFF = 4        # data[0] samples in which range, stuck and travel are not checked (parking on a stop)
 
 PARAMS = ArrayLayout([("period_ns", 1), ("spin_ns", 1), ("policy", 1), ("fault_after", 1), ("grace", 1),
                       ("max_cycles", 1),

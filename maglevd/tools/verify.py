@@ -21,7 +21,7 @@ from maglevd.controllers.table import NAMES
 from maglevd.log.reader import Log, LogError
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.safety.monitor import latch, try_reset
+from maglevd.safety.monitor import S_HOLDOFF, latch, try_reset
 
 
 @dataclass
@@ -36,12 +36,12 @@ class VerifyResult:
 
 def _events(log):
     """(sample before which it applies, kind, detail) of what the loop did to the
-    controller: gain changes, switches, resets, and overrun faults (latched after
-    their sample's cycle), in order."""
+    controller: gain changes, switches, resets, hold-offs of the safety checks (a
+    park), and overrun faults (latched after their sample's cycle), in order."""
     out = []
     for e in log.events():
         kind = e.get("kind")
-        if kind in ("gains", "switch", "reset"):
+        if kind in ("gains", "switch", "reset", "hold_off"):
             detail = json.loads(e["detail"])
             out.append((int(detail["sample"]), kind, detail))
         elif kind == "fault":
@@ -104,6 +104,8 @@ def verify_log(path):
                                                       "re-run still sees: the log and the controller disagree")
                 _, fresh = bank.make_bank_arrays(live_config, active=int(gains[bank.ACTIVE]))
                 state[:] = fresh
+            elif kind == "hold_off":
+                safety[1][S_HOLDOFF] = detail["samples"]
             elif kind == "gains":
                 for key, value in detail["values"].items():
                     apply_override(live_config, key, value, "logged gains event")

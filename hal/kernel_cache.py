@@ -1,0 +1,71 @@
+"""Where numba caches the kernels: one directory per state of the source code.
+
+numba re-checks a cached function against its own file only: a kernel whose
+callee changed in another file keeps the callee's old code, with its old array
+offsets frozen in.  So every cache lives under a directory named by a hash of
+every source file of hal/, sim_plant/ and maglevd/: any edit means a fresh
+directory and a fresh compile, never stale code; the newest few are kept.
+`configure()` runs from each package's __init__, before any kernel is defined.
+
+The base directory: NUMBA_CACHE_DIR, else systemd's CACHE_DIRECTORY, else
+$XDG_CACHE_HOME/maglevd or ~/.cache/maglevd.
+"""
+import hashlib
+import os
+import shutil
+
+KEEP = 4
+_state = {}
+
+
+def base_dir():
+    for d in (os.environ.get("NUMBA_CACHE_DIR"), os.environ.get("CACHE_DIRECTORY")):
+        if d:
+            return d
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "maglevd")
+
+
+def sources_digest():
+    """A hash of every .py file of the three packages (they sit side by side)."""
+    if "digest" not in _state:
+        top = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        h = hashlib.sha1()
+        for pkg in ("hal", "sim_plant", "maglevd"):
+            for folder, dirs, files in sorted(os.walk(os.path.join(top, pkg))):
+                dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+                for name in sorted(files):
+                    if name.endswith(".py"):
+                        with open(os.path.join(folder, name), "rb") as f:
+                            h.update(os.path.relpath(os.path.join(folder, name), top).encode() + f.read())
+        _state["digest"] = h.hexdigest()[:16]
+    return _state["digest"]
+
+
+def cache_dir():
+    return os.path.join(base_dir(), "kernels-" + sources_digest())
+
+
+def _prune(base):
+    try:
+        dirs = sorted((os.path.getmtime(os.path.join(base, n)), n) for n in os.listdir(base) if n.startswith("kernels-"))
+    except OSError:
+        return
+    for _, n in dirs[:-KEEP]:
+        shutil.rmtree(os.path.join(base, n), ignore_errors=True)
+
+
+def configure():
+    """Point numba's cache at this source state's directory (once per process)."""
+    if _state.get("configured"):
+        return
+    _state["configured"] = True
+    import numba.core.config as numba_config
+    d = cache_dir()
+    try:
+        os.makedirs(d, exist_ok=True)
+        os.utime(d)                     # the newest in use survives pruning
+    except OSError:
+        return                          # no writable cache: numba's defaults
+    numba_config.CACHE_DIR = d
+    _prune(os.path.dirname(d))

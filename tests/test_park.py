@@ -1,0 +1,69 @@
+"""Parking: the reference's rate limit steers the carrier onto its -X stop at a
+contact speed of at most 2 mm/s (measured on the simulator's true pose), and
+`maglevd stop` parks before the outputs go to 0 V."""
+import copy
+import json
+
+import numpy as np
+import yaml
+
+from hal.backends import make_card
+from maglevd.config.loader import apply_override, defaults
+from maglevd.controllers import bank
+from maglevd.rt.wiring import make_loop
+from maglevd.safety.monitor import S_HOLDOFF
+from tests.conftest import run_rows
+from tests.mcap_read import read_log
+from tests.test_daemon_cli import cli, daemon_env  # noqa: F401  (the fixture)
+
+RATE = 10000.0
+STOP = 1.0e-3
+
+
+def contact_speed(x, x_dot, stop=STOP, within=5e-6):
+    """|X_dot| (m/s) when the true X first comes within `within` of the -X stop."""
+    k = int(np.argmax(x <= -stop + within))
+    assert x[k] <= -stop + within, f"never reached the stop (min X {x.min():.6f})"
+    return abs(float(x_dot[k]))
+
+
+def test_the_reference_rate_brings_the_carrier_onto_the_stop_slowly():
+    config = defaults()
+    config["loop"]["rate_hz"] = RATE
+    config["controller"]["type"] = "adaptive"
+    card = make_card(config)
+    card.open()
+    loop = make_loop(config, card, live_switch=True)
+    rows0, _ = run_rows(config, int(0.3 * RATE), 0, loop)          # levitating at the operating point
+    new = copy.deepcopy(config)
+    apply_override(new, "controller.reference.X", -STOP, "test")
+    apply_override(new, "controller.reference_rate.X", 1.5e-3, "test")
+    gains, _ = bank.make_bank_arrays(new, active=int(loop.ctrl[0][bank.ACTIVE]))
+    loop.ctrl[0][2:] = gains[2:]                                     # as a live gains change does
+    loop.safety[1][S_HOLDOFF] = 1.2 * RATE                           # as the daemon's park does (CMD_HOLD_OFF)
+    rows, _ = run_rows(config, int(1.2 * RATE), len(rows0), loop)
+    truth = rows[:, loop.layout.aux]
+    assert contact_speed(truth[:, 0], truth[:, 5]) <= 2e-3
+    assert abs(truth[-1, 0] + STOP) < 20e-6                          # resting on it
+    assert not rows[:, loop.layout.fault].any()
+
+
+def test_stop_parks_the_carrier_on_its_stop_before_the_outputs_go_to_0_v(daemon_env):
+    env = daemon_env
+    cfg = yaml.safe_load(open(env["config"]))
+    cfg["controller"] = {"type": "adaptive"}
+    path = env["tmp"] / "park.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    r = cli(env, "start", "--config", str(path), "--log", env["log"])
+    assert r.returncode == 0, r.stderr
+    import time
+    time.sleep(1.0)
+    r = cli(env, "stop")
+    assert r.returncode == 0, r.stdout + r.stderr
+    events = [e for e in read_log(env["log"], "/maglev/event") if e["kind"] == "park"]
+    assert events and json.loads(events[0]["detail"])["parked"], events
+    truth = read_log(env["log"], "/sim/truth")
+    x = np.array([m.X for m in truth])
+    x_dot = np.array([m.X_dot for m in truth])
+    assert contact_speed(x, x_dot) <= 2e-3
+    assert x[-1] <= -STOP + 20e-6                                    # it stayed on the stop at 0 V
