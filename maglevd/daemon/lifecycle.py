@@ -25,6 +25,7 @@ from maglevd import __version__
 from maglevd.controllers import bank
 from maglevd.controllers.table import NAMES
 from maglevd.daemon import host_lock, rt_host, runtime_dir
+from maglevd.daemon.auto_reset import AutoReset
 from maglevd.daemon.control_api import ControlApi
 from maglevd.daemon.sd_notify import Notifier, WatchdogPinger, watchdog_interval_s
 from maglevd.daemon.status import telemetry_status
@@ -328,8 +329,15 @@ class Daemon:
             self.drain.event("realtime", self.features)
             if on_ready:
                 on_ready(self)
+            auto = AutoReset(self.config)
             while loop.is_alive():
                 loop.join(0.1)
+                fault = faults.describe(self.loop.safety[1]) if int(self.status[sh.STATE]) == sh.FAULT else None
+                if auto.due(fault):
+                    reply = self.control_api.reset()
+                    self.drain.event("auto_reset", {"cleared": fault, "ok": reply.get("ok"),
+                                                    "error": reply.get("error")})
+                    auto.done()
             self.notifier.stopping()          # (again, if a stop request already said so)
             if pinger:
                 pinger.stop()

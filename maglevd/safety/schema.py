@@ -20,6 +20,13 @@ SECTIONS = {
         "coil_ms": _pos(2.0, "ms", "how long the residual must persist"),
         "rearm_s": Param(0.5, "float", "s", "after a reset, range, stuck and travel are not checked this long "
                          "(the carrier lifts off its stops)", min=0.0),
+        "auto_reset": {
+            "enabled": Param(False, "bool", "", "re-arm by itself after a transient cause (an overrun burst from "
+                             "a host stall); sensor and coil faults always wait for `maglevd reset`"),
+            "max_resets": Param(3, "int", "", "at most this many automatic resets ...", min=1),
+            "window_s": _pos(600.0, "s", "... within this long"),
+            "holdoff_s": _pos(1.0, "s", "after the fault latched"),
+        },
         "stop_lateral_m": _pos(1.0e-3, "m", "the stage's lateral clearance to its stops: a lateral sensor within "
                                "0.1 mm of it while the vertical sensors are live is resting on a stop, not dead"),
     },
