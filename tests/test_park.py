@@ -56,6 +56,7 @@ def test_stop_parks_the_carrier_on_its_stop_before_the_outputs_go_to_0_v(daemon_
     path.write_text(yaml.safe_dump(cfg))
     r = cli(env, "start", "--config", str(path), "--log", env["log"])
     assert r.returncode == 0, r.stderr
+    assert f"log {env['log']}" in r.stdout                          # the file it really writes
     import time
     time.sleep(1.0)
     r = cli(env, "stop")
@@ -67,3 +68,5 @@ def test_stop_parks_the_carrier_on_its_stop_before_the_outputs_go_to_0_v(daemon_
     x_dot = np.array([m.X_dot for m in truth])
     assert contact_speed(x, x_dot) <= 2e-3
     assert x[-1] <= -STOP + 20e-6                                    # it stayed on the stop at 0 V
+    r = cli(env, "replay", env["log"], "--verify")                   # the park's hold-off and gains replay too
+    assert r.returncode == 0 and "PASS" in r.stdout, r.stdout + r.stderr
