@@ -70,3 +70,26 @@ def test_stop_parks_the_carrier_on_its_stop_before_the_outputs_go_to_0_v(daemon_
     assert x[-1] <= -STOP + 20e-6                                    # it stayed on the stop at 0 V
     r = cli(env, "replay", env["log"], "--verify")                   # the park's hold-off and gains replay too
     assert r.returncode == 0 and "PASS" in r.stdout, r.stdout + r.stderr
+
+
+def test_after_an_overrun_burst_the_carrier_is_parked_then_0_v_then_reset_relevitates():
+    from maglevd.safety import faults
+    from maglevd.safety.monitor import S_PARKED, latch, try_reset
+    config = defaults()
+    config["loop"]["rate_hz"] = RATE
+    config["controller"]["type"] = "adaptive"
+    card = make_card(config)
+    card.open()
+    loop = make_loop(config, card, live_switch=True)
+    rows0, _ = run_rows(config, int(0.3 * RATE), 0, loop)
+    latch(loop.safety[1], faults.OVERRUNS, -1, len(rows0) - 1)          # as the loop does after an overrun burst
+    rows, _ = run_rows(config, int(1.5 * RATE), len(rows0), loop)
+    truth = rows[:, loop.layout.aux]
+    dac = rows[:, loop.layout.dac]
+    assert contact_speed(truth[:, 0], truth[:, 5]) <= 2e-3
+    assert loop.safety[1][S_PARKED] == 1.0 and np.all(dac[-100:] == 0)   # parked, then the safe state
+    assert truth[-1, 0] <= -STOP + 20e-6
+    assert try_reset(loop.safety[0], loop.safety[1])
+    rows2, _ = run_rows(config, int(1.0 * RATE), len(rows0) + len(rows), loop)
+    assert not rows2[:, loop.layout.fault].any()
+    assert np.abs(rows2[-2000:, loop.layout.aux][:, 0]).max() < 30e-6       # back at the operating point

@@ -113,12 +113,12 @@ class Daemon:
     def _park_then_stop(self):
         """Steer the carrier onto its -X stop: the range, stuck and travel checks are
         held off (the stop lies beyond the travel limit, and a lateral sensor reads
-        its rail there), the reference X goes to the stop at daemon.park_speed
+        its rail there), the reference X goes to the stop at safety.park_speed
         (controllers.reference rate limit), and once the pose is there the loop stops
         (0 V): the carrier touches the stop at that speed instead of falling onto it
         from the operating point.  Its progress is logged."""
         stop = self.config["safety"]["stop_lateral_m"]
-        speed = self.config["daemon"]["park_speed"]
+        speed = self.config["safety"]["park_speed"]
         pose_x = self.loop.layout.pose.start
         x0 = float(self.ring[(int(self.status[sh.CYCLES]) - 1) % self.ring.shape[0], pose_x])
         duration = abs(x0 + stop) / speed + PARK_SETTLE_S + 1.0

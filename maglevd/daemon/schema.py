@@ -4,9 +4,7 @@ from maglevd.config.param import Param
 SECTIONS = {
     "daemon": {
         "park_on_stop": Param(True, "bool", "", "on `maglevd stop` / SIGTERM, steer the carrier onto its -X stop at "
-                              "daemon.park_speed before the outputs go to 0 V (a controller must be running)"),
-        "park_speed": Param(1.5e-3, "float", "m/s", "the contact speed of the park (the reference's rate)", gt=0.0,
-                            max=2e-3),
+                              "safety.park_speed before the outputs go to 0 V (a controller must be running)"),
         "runtime_dir": Param(None, "str", "", "control socket, lock and pid file; null: $MAGLEVD_RUNTIME_DIR, "
                              "$XDG_RUNTIME_DIR/maglevd, /run/maglevd (root) or /tmp/maglevd-<uid>", nullable=True),
         "control_endpoint": Param(None, "str", "", "ZeroMQ REP endpoint; null: ipc://<runtime_dir>/control.sock",

@@ -19,6 +19,7 @@ from numba import njit
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
 from maglevd.rt.kinematics import pose_from_gaps
 from maglevd.safety.monitor import SAFE_CODE, safety_step
+from maglevd.safety.park import park_outputs, park_shift
 
 
 def closure_jit(tag):
@@ -43,16 +44,20 @@ def make_cycle(read_adc, write_dac, control, tag):
         """ADC codes -> SI -> pose -> controller -> safety -> DAC codes: the part of
         the cycle that `maglevd replay --verify` re-runs on logged ADC codes.
         Returns the safety monitor's latched fault code; while it is set the DAC
-        codes are the safe state (0 V)."""
+        codes are the safe state (0 V), after a park where the fault allows one
+        (maglevd.safety.park)."""
         conv, adc_zero, adc_scale, geometry = io
         gains, state = ctrl
         limits, sstate = safety
         adc_codes_to_si(adc, conv, adc_zero, adc_scale, si)
         pose_from_gaps(si[0:5], geometry, pose)
+        shift = park_shift(limits, sstate, t)      # 0, or parking after a fault: steer X onto its stop
+        pose[0] -= shift
         control(t, pose, si[5:10], gains, state, volts)
+        pose[0] += shift
         volts_to_dac_codes(volts, conv, dac)
         fault = safety_step(adc, conv[ADC_LSB], si, pose, volts, limits, sstate, seq, t)
-        if fault != 0:
+        if fault != 0 and not park_outputs(limits, sstate, pose[0], t):
             for k in range(dac.shape[0]):
                 dac[k] = SAFE_CODE
         return fault

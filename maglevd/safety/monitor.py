@@ -22,9 +22,11 @@ LIMITS = ArrayLayout([
     ("k_a", 1), ("clamp", 1), ("dt", 1), ("coil_a", 1), ("coil_frac", 1), ("coil_n", 1),
     ("rearm", 1),               # samples of lift-off hold-off after a reset
     ("stop_lateral", 1),        # m, the lateral clearance to the stops: a lateral sensor there is at its rail
+    ("park", 1), ("park_speed", 1), ("park_settle_n", 1), ("park_max_s", 1),     # maglevd.safety.park
 ])
 (L_ENABLED, L_V_MIN, L_V_MAX, L_RANGE_N, L_STUCK_N, L_JUMP, L_JUMP_N, L_TRAVEL_N, L_TRAVEL, L_COIL_R, L_COIL_L,
- L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N, L_REARM, L_STOP_LATERAL) = LIMITS.offsets(*LIMITS.names())
+ L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_N, L_REARM, L_STOP_LATERAL, L_PARK, L_PARK_SPEED,
+ L_PARK_SETTLE_N, L_PARK_MAX_S) = LIMITS.offsets(*LIMITS.names())
 LATERAL_SENSORS = (0, 2)        # h1, h3 (paper 001 eq. 13); h2, h4, h5 are vertical
 RAIL_TOLERANCE = 0.1e-3         # m: within this of the stop clearance a lateral sensor is "at the stop"
 N_LIMITS = LIMITS.size
@@ -41,10 +43,13 @@ STATE = ArrayLayout([
     ("model", 5),               # model currents of the RL check (A)
     ("t_prev", 1),              # time of the previous sample (s)
     ("volts_prev", 5),          # amplifier inputs written at the previous sample (V)
-    ("holdoff", 1),             # samples left in which range and travel are not checked (lift-off after a reset)
+    ("holdoff", 1),             # samples left in which range, stuck and travel are not checked (lift-off, park)
+    ("park_t0", 1),             # s, when parking after a fault began; -1: not parking (maglevd.safety.park)
+    ("park_landed", 1),         # samples the pose has been on the stop
+    ("parked", 1),              # 1 once parked: the outputs are safe
 ])
 (S_LATCH, S_CHANNEL, S_SAMPLE, S_STARTED, S_RANGE, S_STUCK, S_LAST_CODE, S_JUMP, S_LAST_GAP, S_TRAVEL, S_COIL,
- S_MODEL, S_T_PREV, S_VOLTS_PREV, S_HOLDOFF) = STATE.offsets(*STATE.names())
+ S_MODEL, S_T_PREV, S_VOLTS_PREV, S_HOLDOFF, S_PARK_T0, S_PARK_LANDED, S_PARKED) = STATE.offsets(*STATE.names())
 N_STATE = STATE.size
 
 
@@ -67,12 +72,16 @@ def build_limits(config):
     lim[L_COIL_N] = max(1, round(sf["coil_ms"] * 1e-3 * rate))
     lim[L_REARM] = round(sf["rearm_s"] * rate)
     lim[L_STOP_LATERAL] = sf["stop_lateral_m"]
+    lim[L_PARK] = 1.0 if sf["park_after_fault"] else 0.0
+    lim[L_PARK_SPEED], lim[L_PARK_MAX_S] = sf["park_speed"], sf["park_max_s"]
+    lim[L_PARK_SETTLE_N] = max(1, round(0.05 * rate))              # 50 ms on the stop
     return lim
 
 
 def new_state():
     s = np.zeros(N_STATE)
     s[S_CHANNEL] = -1.0
+    s[S_PARK_T0] = -1.0
     return s
 
 
@@ -193,6 +202,9 @@ def try_reset(lim, state):
     state[S_LATCH] = 0.0
     state[S_CHANNEL] = -1.0
     state[S_HOLDOFF] = lim[L_REARM]
+    state[S_PARK_T0] = -1.0                      # a parked carrier lifts off its stop from here
+    state[S_PARK_LANDED] = 0.0
+    state[S_PARKED] = 0.0
     for k in range(5):                          # every debounce counter but jump's
         state[S_RANGE + k] = 0.0
         state[S_STUCK + k] = 0.0

@@ -27,6 +27,11 @@ SECTIONS = {
             "window_s": _pos(600.0, "s", "... within this long"),
             "holdoff_s": _pos(1.0, "s", "after the fault latched"),
         },
+        "park_after_fault": Param(True, "bool", "", "after an overrun burst or a travel fault (readings still "
+                                  "trusted) steer the carrier onto its -X stop before 0 V (maglevd.safety.park)"),
+        "park_speed": Param(1.5e-3, "float", "m/s", "the contact speed of a park (after a fault, and on `maglevd "
+                            "stop`)", gt=0.0, max=2e-3),
+        "park_max_s": _pos(3.0, "s", "a park that has not landed by then ends at 0 V"),
         "stop_lateral_m": _pos(1.0e-3, "m", "the stage's lateral clearance to its stops: a lateral sensor within "
                                "0.1 mm of it while the vertical sensors are live is resting on a stop, not dead"),
     },
