@@ -13,44 +13,10 @@ import yaml
 import zmq
 
 from maglevd.net.control_client import request
-from tests.conftest import REPO
+from tests.conftest import DAEMON_RATE, REPO, cli
 from tests.mcap_read import read_log, summary
 
-RATE = 10000.0
-
-
-def _free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
-@pytest.fixture
-def daemon_env(tmp_path):
-    rdir = tmp_path / "run"
-    port = _free_port()
-    cfg = {
-        "loop": {"rate_hz": RATE},
-        "controller": {"type": "pid"},
-        "daemon": {"overrun_policy": "catch_up", "fault_after_overruns": 10_000_000},
-        # a shared VM can stall any thread for ~10 ms; these tests are about the daemon's
-        # interfaces, so a lost carrier must not stop them (tests/test_faults.py covers faults)
-        "safety": {"enabled": False},
-        "telemetry": {"endpoint": f"tcp://127.0.0.1:{port}"},
-    }
-    path = tmp_path / "daemon.yaml"
-    path.write_text(yaml.safe_dump(cfg))
-    env = dict(os.environ, MAGLEVD_RUNTIME_DIR=str(rdir), MAGLEVD_HOST_DIR=str(tmp_path / "host"), PYTHONPATH=REPO)
-    env.pop("NOTIFY_SOCKET", None)
-    return {"config": str(path), "env": env, "rdir": rdir, "telemetry": f"tcp://127.0.0.1:{port}",
-            "control": f"ipc://{rdir}/control.sock", "log": str(tmp_path / "daemon.mcap"), "tmp": tmp_path}
-
-
-def cli(env, *args, timeout=180):
-    return subprocess.run([sys.executable, "-m", "maglevd.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, env=env["env"], cwd=REPO)
+RATE = DAEMON_RATE
 
 
 def _status(env):

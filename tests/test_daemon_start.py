@@ -10,8 +10,7 @@ import time
 import yaml
 
 from maglevd.net.control_client import request
-from tests.conftest import REPO
-from tests.test_daemon_cli import cli, daemon_env  # noqa: F401  (the fixture)
+from tests.conftest import REPO, cli
 
 
 def _write(env, name, cfg):

@@ -12,9 +12,8 @@ from maglevd.config.loader import apply_override, defaults
 from maglevd.controllers import bank
 from maglevd.rt.wiring import make_loop
 from maglevd.safety.monitor import S_HOLDOFF
-from tests.conftest import run_rows
+from tests.conftest import cli, run_rows
 from tests.mcap_read import read_log
-from tests.test_daemon_cli import cli, daemon_env  # noqa: F401  (the fixture)
 
 RATE = 10000.0
 STOP = 1.0e-3
