@@ -1,14 +1,18 @@
-"""The card backends, by `hal.backend`: the one place a new backend is listed."""
-from hal.sim_card import SimCard
+"""The card backends, by `hal.backend`: the one place a new backend is listed.
 
-BACKENDS = {"sim": SimCard}
+Each is imported when first used, so reading a config needs no numba."""
+import importlib
+
+BACKENDS = {"sim": "hal.sim_card.SimCard"}
 
 
 def card_class(backend):
     try:
-        return BACKENDS[backend]
+        path = BACKENDS[backend]
     except KeyError:
         raise ValueError(f"hal.backend: unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}") from None
+    module, name = path.rsplit(".", 1)
+    return getattr(importlib.import_module(module), name)
 
 
 def make_card(config):

@@ -13,13 +13,15 @@ $XDG_CACHE_HOME/maglevd or ~/.cache/maglevd.
 import hashlib
 import os
 import shutil
+import sys
 
 KEEP = 4
+BASE_ENV = "MAGLEVD_KERNEL_CACHE_BASE"     # the base, as this process found it (its children inherit it)
 _state = {}
 
 
 def base_dir():
-    for d in (os.environ.get("NUMBA_CACHE_DIR"), os.environ.get("CACHE_DIRECTORY")):
+    for d in (os.environ.get(BASE_ENV), os.environ.get("NUMBA_CACHE_DIR"), os.environ.get("CACHE_DIRECTORY")):
         if d:
             return d
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
@@ -60,12 +62,17 @@ def configure():
     if _state.get("configured"):
         return
     _state["configured"] = True
-    import numba.core.config as numba_config
+    base = base_dir()
     d = cache_dir()
     try:
         os.makedirs(d, exist_ok=True)
         os.utime(d)                     # the newest in use survives pruning
     except OSError:
         return                          # no writable cache: numba's defaults
-    numba_config.CACHE_DIR = d
-    _prune(os.path.dirname(d))
+    os.environ[BASE_ENV] = base
+    if sys.modules.get("numba") is not None:      # numba read its config already
+        import numba.core.config as numba_config
+        numba_config.CACHE_DIR = d
+    else:                               # numba reads it when imported (not importing it here keeps
+        os.environ["NUMBA_CACHE_DIR"] = d       # `maglevd status` and the other clients quick)
+    _prune(base)

@@ -11,7 +11,7 @@ import re
 import yaml
 
 from maglevd.config.schema import SCHEMA, Param
-from sim_plant.scenario import EVENT_KINDS
+from sim_plant.events import EVENT_KINDS
 
 
 class ConfigError(ValueError):

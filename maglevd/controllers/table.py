@@ -15,19 +15,21 @@ and optionally
         terms.  A controller with it must start its GAINS and STATE with the
         common fields (controllers.layout), which it inherits on a switch.
 """
+import importlib
 from dataclasses import dataclass
-from types import ModuleType
-
-from maglevd.controllers import adaptive, pid_kinematic, pid_naive, zero_current
 
 
 @dataclass(frozen=True)
 class Controller:
     name: str                 # bank name; its state is logged on /maglev/controller/<name>
-    module: ModuleType
+    module_name: str          # imported when first used: the config and the CLI need no numba
     selected_by: dict         # the controller.* settings that pick it
     aliases: tuple = ()       # further names `maglevd switch` accepts
     logged: bool = True       # its state goes to the log
+
+    @property
+    def module(self):
+        return importlib.import_module(self.module_name)
 
     @property
     def bumpless(self):
@@ -35,10 +37,11 @@ class Controller:
 
 
 CONTROLLERS = (
-    Controller("none", zero_current, {"type": "none"}, logged=False),
-    Controller("pid_kinematic", pid_kinematic, {"type": "pid", "partition": "kinematic"}, ("kinematic",)),
-    Controller("pid_naive", pid_naive, {"type": "pid", "partition": "naive"}, ("naive",)),
-    Controller("adaptive", adaptive, {"type": "adaptive"}),
+    Controller("none", "maglevd.controllers.zero_current", {"type": "none"}, logged=False),
+    Controller("pid_kinematic", "maglevd.controllers.pid_kinematic", {"type": "pid", "partition": "kinematic"},
+               ("kinematic",)),
+    Controller("pid_naive", "maglevd.controllers.pid_naive", {"type": "pid", "partition": "naive"}, ("naive",)),
+    Controller("adaptive", "maglevd.controllers.adaptive", {"type": "adaptive"}),
 )
 NAMES = tuple(c.name for c in CONTROLLERS)
 
