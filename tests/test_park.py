@@ -26,14 +26,20 @@ def contact_speed(x, x_dot, stop=STOP, within=5e-6):
     return abs(float(x_dot[k]))
 
 
-def test_the_reference_rate_brings_the_carrier_onto_the_stop_slowly():
+def _levitating():
+    """The daemon's controller bank (adaptive) at 10 kHz, lockstep, 0.3 s after start."""
     config = defaults()
     config["loop"]["rate_hz"] = RATE
     config["controller"]["type"] = "adaptive"
     card = make_card(config)
     card.open()
     loop = make_loop(config, card, live_switch=True)
-    rows0, _ = run_rows(config, int(0.3 * RATE), 0, loop)          # levitating at the operating point
+    rows0, _ = run_rows(config, int(0.3 * RATE), 0, loop)
+    return config, loop, rows0
+
+
+def test_the_reference_rate_brings_the_carrier_onto_the_stop_slowly():
+    config, loop, rows0 = _levitating()
     new = copy.deepcopy(config)
     apply_override(new, "controller.reference.X", -STOP, "test")
     apply_override(new, "controller.reference_rate.X", 1.5e-3, "test")
@@ -74,13 +80,7 @@ def test_stop_parks_the_carrier_on_its_stop_before_the_outputs_go_to_0_v(daemon_
 def test_after_an_overrun_burst_the_carrier_is_parked_then_0_v_then_reset_relevitates():
     from maglevd.safety import faults
     from maglevd.safety.monitor import S_PARKED, latch, try_reset
-    config = defaults()
-    config["loop"]["rate_hz"] = RATE
-    config["controller"]["type"] = "adaptive"
-    card = make_card(config)
-    card.open()
-    loop = make_loop(config, card, live_switch=True)
-    rows0, _ = run_rows(config, int(0.3 * RATE), 0, loop)
+    config, loop, rows0 = _levitating()
     latch(loop.safety[1], faults.OVERRUNS, -1, len(rows0) - 1)          # as the loop does after an overrun burst
     rows, _ = run_rows(config, int(1.5 * RATE), len(rows0), loop)
     truth = rows[:, loop.layout.aux]
