@@ -4,8 +4,10 @@ installed as a user would: a venv from /usr/bin/python3 in /opt, linked into
 the namespace cannot be made (not root, no unshare or systemd)."""
 import json
 import os
+import pathlib
 import shutil
 import subprocess
+import tempfile
 import time
 
 import pytest
@@ -76,14 +78,16 @@ class Systemd:
 
 
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory):
+def installed():
     why = _why_not()
     if why:
         pytest.skip(why)
-    d = tmp_path_factory.mktemp("systemd")
+    # not under /tmp, /etc, /var, /usr/local or /opt: the namespace mounts over those
+    os.makedirs(os.path.join(REPO, ".systemd-test"), exist_ok=True)
+    d = pathlib.Path(tempfile.mkdtemp(prefix="ns-", dir=os.path.join(REPO, ".systemd-test")))
     src = d / "src"
     shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv*", "__pycache__", "build",
-                                                             "*.egg-info", "*.mcap"))
+                                                             "*.egg-info", "*.mcap", ".systemd-test"))
     sd = Systemd(d / "ns")
     try:
         sd.run("/usr/bin/python3", "-m", "venv", "/opt/maglevd")
@@ -98,6 +102,7 @@ def installed(tmp_path_factory):
         yield sd
     finally:
         sd.poweroff()
+        shutil.rmtree(d, ignore_errors=True)
 
 
 def _config(sd, events=(), fresh=True):
@@ -122,7 +127,7 @@ def test_the_installed_unit_runs_levitating_and_stops_with_its_log_complete(inst
     assert sd.status()["state"] == "running"                      # levitating: no fault
     sd.run("systemctl", "stop", "maglevd", timeout=60)
     assert sd.show("ActiveState")["ActiveState"] in ("inactive", "deactivating")
-    logs = sorted(p for p in (sd.d / "ns" / "up_var" / "log" / "maglevd").glob("maglevd*.mcap"))
+    logs = sorted(p for p in (sd.d / "up_var" / "log" / "maglevd").glob("maglevd*.mcap"))
     assert logs, "no log in /var/log/maglevd"
     from maglevd.log.reader import Log
     with Log(str(logs[-1])) as log:                                  # complete: summary and footer written
