@@ -54,3 +54,20 @@ def test_reset_relevitates_from_each_lateral_stop(side, cause, controller):
     assert not fault.any(), faults.NAMES[int(fault[fault != 0][0])]
     tail = rows[-int(0.3 * RATE):, loop.layout.aux]
     assert np.abs(tail[:, [0, 2]]).max() < 30e-6                      # back at the operating point
+
+
+def test_a_coil_fault_can_be_reset_once_the_coil_is_back():
+    """In the safe state the coil model sees the 0 V applied, not the controller's
+    command (which would keep the residual, and the fault, for good)."""
+    from hal.backends import make_card
+    from maglevd.rt.wiring import make_loop
+    config = defaults()
+    config["loop"]["rate_hz"] = RATE
+    config["controller"]["type"] = "adaptive"
+    config["sim"]["events"] = [{"t": 0.2, "kind": "coil_open", "channel": 3, "value": 0.0, "duration": 0.05}]
+    card = make_card(config)
+    card.open()
+    loop = make_loop(config, card, live_switch=True)
+    rows, _ = run_rows(config, int(0.8 * RATE), 0, loop)
+    assert faults.NAMES[int(loop.safety[1][S_LATCH])] == "coil_mismatch"
+    assert try_reset(loop.safety[0], loop.safety[1])

@@ -18,7 +18,7 @@ from numba import njit
 
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
 from maglevd.rt.kinematics import pose_from_gaps
-from maglevd.safety.monitor import SAFE_CODE, safety_step
+from maglevd.safety.monitor import SAFE_CODE, outputs_safe, safety_step
 from maglevd.safety.park import park_outputs, park_shift
 
 
@@ -60,6 +60,7 @@ def make_cycle(read_adc, write_dac, control, tag):
         if fault != 0 and not park_outputs(limits, sstate, pose[0], t):
             for k in range(dac.shape[0]):
                 dac[k] = SAFE_CODE
+            outputs_safe(sstate)
         return fault
 
     @jit

@@ -141,6 +141,15 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
 
 
 @njit(cache=True, nogil=True)
+def outputs_safe(state):
+    """The outputs were the safe state this sample: the coil model must see the 0 V
+    that was applied, not the controller's command, or a coil fault could never
+    be reset while the controller keeps commanding."""
+    for k in range(5):
+        state[S_VOLTS_PREV + k] = 0.0
+
+
+@njit(cache=True, nogil=True)
 def _active(state, start, channel):
     if channel >= 0:
         return state[start + channel] > 0.0
