@@ -28,6 +28,21 @@ def _why_not():
     return None
 
 
+MOUNTED_OVER = ("/tmp", "/var", "/etc", "/usr/local", "/opt", "/run")
+
+
+def _outside_the_mounts():
+    """A directory for the namespace's files that the namespace does not mount over
+    (beside the repository, or in the home directory when the clone is in /tmp)."""
+    for base in (os.path.join(REPO, ".systemd-test"), os.path.join(os.path.expanduser("~"), ".cache",
+                                                                   "maglevd-systemd-test")):
+        real = os.path.realpath(base)
+        if not any(real == m or real.startswith(m + "/") for m in MOUNTED_OVER):
+            os.makedirs(base, exist_ok=True)
+            return base
+    pytest.skip("no directory outside /tmp, /var, /etc, /usr/local, /opt and /run for the namespace")
+
+
 class Systemd:
     def __init__(self, d):
         self.d = d
@@ -82,9 +97,7 @@ def installed():
     why = _why_not()
     if why:
         pytest.skip(why)
-    # not under /tmp, /etc, /var, /usr/local or /opt: the namespace mounts over those
-    os.makedirs(os.path.join(REPO, ".systemd-test"), exist_ok=True)
-    d = pathlib.Path(tempfile.mkdtemp(prefix="ns-", dir=os.path.join(REPO, ".systemd-test")))
+    d = pathlib.Path(tempfile.mkdtemp(prefix="ns-", dir=_outside_the_mounts()))
     src = d / "src"
     shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv*", "__pycache__", "build",
                                                              "*.egg-info", "*.mcap", ".systemd-test"))
