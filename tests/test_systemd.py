@@ -159,8 +159,10 @@ def test_a_faulted_loop_that_still_cycles_is_not_killed_and_resets(installed):
         time.sleep(5.0)                                              # > WatchdogSec=2
         show = sd.show("ActiveState", "NRestarts")
         assert show == {"ActiveState": "active", "NRestarts": "0"}, show
-        r = sd.run("/usr/local/bin/maglevd", "reset", "--runtime-dir", "/run/maglevd", check=False)
-        assert r.returncode == 0, r.stdout + r.stderr
+        # the carrier settles on its stop after the 0 V safe state: a reset is refused until
+        # the readings show the cause gone, as an operator retrying would see
+        sd.wait("an accepted reset", lambda: sd.run("/usr/local/bin/maglevd", "reset", "--runtime-dir",
+                                                     "/run/maglevd", check=False).returncode == 0, 20)
         assert sd.status()["state"] == "running"
     finally:
         sd.run("systemctl", "stop", "maglevd", timeout=60, check=False)
