@@ -3,7 +3,7 @@
 Each is imported when first used, so reading a config needs no numba."""
 import importlib
 
-BACKENDS = {"sim": "hal.sim_card.SimCard"}
+BACKENDS = {"sim": "hal.sim_card.SimCard", "comedi": "hal.comedi_card.ComediCard"}
 
 
 def card_class(backend):

@@ -7,6 +7,9 @@ kernels compiled with numba, called from inside the compiled loop:
     write_dac(device, t, dac_codes)       latch the DAC outputs at time t
     safe_output(device, t)                drive every output to its safe value (0 V)
 
+Each returns 0, or the driver's error number when the card refused the I/O: the
+loop then latches the ``card_io`` fault and writes the safe state.
+
 ``device`` is the tuple (or namedtuple) of arrays the backend keeps its state
 in; ``aux`` is a float64 array of backend diagnostics logged beside each
 sample.  A card describes its aux values itself: ``aux_fields`` names them
@@ -52,6 +55,12 @@ class Card(ABC):
     @abstractmethod
     def open(self):
         """Acquire the card and make ``self.device``; outputs start safe."""
+
+    def open_for_warm_up(self):
+        """Make a ``self.device`` of the real types for compiling the loop before it is
+        armed.  The sim card is its own throwaway; a hardware card overrides this
+        so that warm-up never touches its outputs."""
+        self.open()
 
     def close(self):
         """Drive the outputs safe and release the card."""

@@ -1,6 +1,33 @@
-"""The I/O card's config section: ``hal:`` (backend, converter resolution and ranges, channel names, scaling)."""
+"""The I/O card's config section: ``hal:`` (backend, converter resolution and ranges, channel
+names, scaling; ``hal.comedi``: the Comedi card's device, subdevices and channel wiring)."""
 from hal.backends import BACKENDS
 from maglevd.config.param import Param, _pos
+
+AREF_CHOICES = ("ground", "common", "diff", "other")
+
+COMEDI = {
+    "device": Param("/dev/comedi0", "str", "", "the card's device file"),
+    "library": Param("libcomedi.so.0", "str", "", "comedilib to load: a soname (the system's, Debian libcomedi0) "
+                     "or a path"),
+    "ai_subdevice": Param(-1, "int", "", "analog-input subdevice; -1: the card's first", min=-1),
+    "ao_subdevice": Param(-1, "int", "", "analog-output subdevice; -1: the card's first", min=-1),
+    "ai_channels": Param(list(range(10)), "ints", "", "the card's input channel for each of hal.adc_names",
+                         length=10, min=0),
+    "ai_ranges": Param([-1] * 10, "ints", "", "range index per input; -1: the card's +-hal.adc_range_v range",
+                       length=10, min=-1),
+    "ai_arefs": Param(["diff"] * 10, "strs", "", "analog reference per input", length=10, choices=AREF_CHOICES),
+    "ao_channels": Param(list(range(5)), "ints", "", "the card's output channel for each of hal.dac_names",
+                         length=5, min=0),
+    "ao_ranges": Param([-1] * 5, "ints", "", "range index per output; -1: the card's +-hal.dac_range_v range",
+                       length=5, min=-1),
+    "ao_arefs": Param(["ground"] * 5, "strs", "", "analog reference per output", length=5, choices=AREF_CHOICES),
+    "output_timing": Param("next_sample", "str", "", "next_sample: one insnlist a cycle (the previous cycle's "
+                           "writes, then the reads; a fixed one-period output delay); immediate: the writes in "
+                           "their own insnlist as soon as they are computed", choices=("next_sample", "immediate")),
+    "calibration": Param("auto", "str", "", "auto: comedilib's software calibration where the card has one "
+                         "(NI M-series, after comedi_soft_calibrate); none: offset binary codes",
+                         choices=("auto", "none")),
+}
 
 SECTIONS = {
     "hal": {
@@ -19,5 +46,6 @@ SECTIONS = {
         "card_watchdog_ms": Param(5.0, "float", "ms", "the card drives its outputs to 0 V when the loop has not "
                                   "written for this long (a stalled loop must not hold a coil at full voltage); "
                                   "0 = off", min=0.0),
+        "comedi": COMEDI,
     },
 }

@@ -81,6 +81,7 @@ def sim_read_adc(dev, t, adc_codes, aux):
             p[P_ADC_GLITCH] = -1.0
     truth(dev.x, aux)
     aux[N_TRUTH] = dev.wd[WD_TRIPS]
+    return 0
 
 
 @njit(cache=True, nogil=True)
@@ -89,6 +90,7 @@ def sim_write_dac(dev, t, dac_codes):
     for k in range(N_COIL):
         dev.held[k] = dac_codes[k] * dev.conv[DAC_LSB]
     dev.wd[WD_LAST_WRITE] = t
+    return 0
 
 
 @njit(cache=True, nogil=True)
@@ -96,6 +98,7 @@ def sim_safe_output(dev, t):
     _advance(dev, t)
     for k in range(N_COIL):
         dev.held[k] = 0.0
+    return 0
 
 
 class SimCard(Card):

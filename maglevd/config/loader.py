@@ -127,16 +127,19 @@ def check_value(key, v, spec, source):
         if spec.choices and v not in spec.choices:
             raise ConfigError(f"{source}: {key}: expected one of {list(spec.choices)}, got {v!r}")
         return v
-    if kind in ("floats", "strs"):
+    if kind in ("floats", "ints", "strs"):
+        what = {"floats": "numbers", "ints": "integers", "strs": "strings"}[kind]
         if not isinstance(v, list) or (spec.length is not None and len(v) != spec.length):
-            raise ConfigError(f"{source}: {key}: expected a list of {spec.length} "
-                              f"{'numbers' if kind == 'floats' else 'strings'}, got {v!r}")
+            raise ConfigError(f"{source}: {key}: expected a list of {spec.length} {what}, got {v!r}")
         if kind == "strs":
             if not all(isinstance(s, str) for s in v):
                 raise ConfigError(f"{source}: {key}: expected strings, got {v!r}")
+            for i, s in enumerate(v):
+                if spec.choices and s not in spec.choices:
+                    raise ConfigError(f"{source}: {key}[{i}]: expected one of {list(spec.choices)}, got {s!r}")
             return list(v)
-        item = Param(0.0, "float", gt=spec.gt, min=spec.min, max=spec.max)
-        return [_check_number(f"{key}[{i}]", x, item, source) for i, x in enumerate(v)]
+        item = Param(0, kind[:-1], gt=spec.gt, min=spec.min, max=spec.max)
+        return [_check_number(f"{key}[{i}]", x, item, source, integer=kind == "ints") for i, x in enumerate(v)]
     if kind == "events":
         return _check_events(key, v, source)
     raise AssertionError(f"schema kind {kind!r}")

@@ -6,7 +6,7 @@ from typing import Any
 @dataclass(frozen=True)
 class Param:
     default: Any
-    kind: str                 # float | int | bool | str | floats | events
+    kind: str                 # float | int | bool | str | floats | ints | strs | events
     unit: str = ""
     doc: str = ""
     min: float | None = None  # inclusive

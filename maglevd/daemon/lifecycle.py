@@ -154,7 +154,7 @@ class Daemon:
         """Compile the loop with the real types on a throwaway card, before arming."""
         t0 = time.perf_counter()
         card = make_card(self.config)
-        card.open()
+        card.open_for_warm_up()                  # a hardware card's outputs are not touched
         loop = make_loop(self.config, card, live_switch=True)
         self._realtime_loop(loop, np.zeros((64, loop.layout.width)), sh.new_status(), sh.new_mailbox(bank.G_END),
                             sh.new_timing(), loop_params(self.config, 20, _rt_throttled()))

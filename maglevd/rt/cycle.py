@@ -18,7 +18,8 @@ from numba import njit
 
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
 from maglevd.rt.kinematics import pose_from_gaps
-from maglevd.safety.monitor import SAFE_CODE, outputs_safe, safety_step
+from maglevd.safety import faults
+from maglevd.safety.monitor import S_LATCH, SAFE_CODE, latch, outputs_safe, safety_step
 from maglevd.safety.park import park_outputs, park_shift
 
 
@@ -68,9 +69,18 @@ def make_cycle(read_adc, write_dac, control, tag):
         """One sample at time t; the sample is written into row; returns the fault code."""
         gains, state = ctrl
         adc, si, pose, volts, dac, aux = buf
-        read_adc(dev, t, adc, aux)
+        err = read_adc(dev, t, adc, aux)
+        if err != 0:                                # the card refused: nothing it read is trusted
+            latch(safety[1], faults.CARD_IO, err, seq)
         fault = controller_outputs(io, ctrl, safety, adc, si, pose, volts, dac, t, seq)
-        write_dac(dev, t, dac)
+        if err != 0 or int(safety[1][S_LATCH]) == faults.CARD_IO:
+            fault = faults.CARD_IO                 # with the safety checks off too
+            for k in range(dac.shape[0]):
+                dac[k] = SAFE_CODE
+            outputs_safe(safety[1])
+        if write_dac(dev, t, dac) != 0:
+            latch(safety[1], faults.CARD_IO, -1, seq)
+            fault = faults.CARD_IO
         n_adc, n_dac, n_aux = adc.shape[0], dac.shape[0], aux.shape[0]
         row[0] = t
         row[1] = seq

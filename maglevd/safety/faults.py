@@ -1,6 +1,7 @@
 """Fault codes, as status and /maglev/event name them, and their one description."""
-NONE, OVERRUNS, SENSOR_RANGE, SENSOR_STUCK, SENSOR_JUMP, NON_FINITE, COIL_MISMATCH, TRAVEL = range(8)
-NAMES = ("", "overruns", "sensor_range", "sensor_stuck", "sensor_jump", "non_finite", "coil_mismatch", "travel")
+NONE, OVERRUNS, SENSOR_RANGE, SENSOR_STUCK, SENSOR_JUMP, NON_FINITE, COIL_MISMATCH, TRAVEL, CARD_IO = range(9)
+NAMES = ("", "overruns", "sensor_range", "sensor_stuck", "sensor_jump", "non_finite", "coil_mismatch", "travel",
+         "card_io")
 WHAT = {
     OVERRUNS: "consecutive overruns of the loop",
     SENSOR_RANGE: "a gap sensor reads outside its range (or has no signal)",
@@ -9,6 +10,8 @@ WHAT = {
     NON_FINITE: "a reading or the pose is not finite",
     COIL_MISMATCH: "a coil's current monitor disagrees with its command (open coil, amplifier fault)",
     TRAVEL: "the pose is beyond the travel limits",
+    CARD_IO: "the I/O card's driver refused a cycle's reads or writes (channel: the driver's errno); "
+             "latched even with the safety checks off",
 }
 
 

@@ -1,0 +1,374 @@
+"""A Comedi multifunction card (NI M/X-series, Advantech PCI-171x, ...) as the loop's card.
+
+Lifecycle in Python (``open``: find and check the subdevices, channels, maxdata
+and ranges against the config, outputs safe before anything else; ``close``:
+outputs safe again), and per-sample kernels that call comedilib's
+``comedi_do_insnlist`` from inside the compiled loop, one call per cycle:
+
+    hal.comedi.output_timing: next_sample   one insnlist per cycle: the 5 DAC
+        writes of the previous cycle's codes, then the 10 ADC reads.  The outputs
+        a cycle computes are latched at the start of the next one: a fixed delay
+        of one period, free of the controller's execution jitter.
+    hal.comedi.output_timing: immediate     two insnlists per cycle (the reads, then
+        the writes as soon as they are computed): the computation delay only.
+
+Codes: Comedi's unsigned 0..maxdata are offset binary, the loop's are signed
+(hal.channels): code = raw - 2**(bits-1).  Where comedilib has a software
+calibration for a channel (NI M-series: ``comedi_soft_calibrate`` writes it,
+``comedi_get_softcal_converter`` reads it), raw <-> volts goes through its
+polynomial instead.
+"""
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, types
+
+from hal import comedi_lib as cl
+from hal.card import Card
+from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, ChannelMap, volts_to_code
+from hal.rt_clock import monotonic_ns
+from hal.comedi_lib import ComediError
+
+# comedilib, called by symbol name from compiled code (resolved when the code is
+# loaded, after ComediCard.open() loaded the library: the kernels stay cacheable)
+_do_insnlist = types.ExternalFunction("comedi_do_insnlist", types.int32(types.intp, types.intp))
+_comedi_errno = types.ExternalFunction("comedi_errno", types.int32())
+
+ComediDevice = namedtuple("ComediDevice", (
+    "handle",      # intp[1]     comedi_t *
+    "lists",       # intp[4]     addresses of the insnlists: cycle, read, write, safe
+    "n_insns",     # int64[4]    their lengths
+    "data",        # uint32[n_dac + n_adc]  the insns' data: DAC raw codes, then ADC raw codes
+    "safe_raw",    # uint32[n_dac]          the DAC raw codes of the safe value (0 V)
+    "adc_cal",     # float64[n_adc, 6]      per channel: 4 coefficients, origin, order (-1: offset binary)
+    "dac_cal",     # float64[n_dac, 6]
+    "conv",        # float64[6]  converter scaling (hal.channels)
+    "raw",         # int64[4]    ADC offset, ADC maxdata, DAC offset, DAC maxdata
+    "mode",        # int64[4]    output timing (0 next_sample, 1 immediate), dry run, errors, last errno
+    "io_ns",       # int64[2]    the last write insnlist's time (immediate), scratch
+    "ts",          # int64[2]    scratch timespec
+))
+CYCLE, READ, WRITE, SAFE = range(4)
+M_TIMING, M_DRY, M_ERRORS, M_ERRNO = range(4)
+NEXT_SAMPLE, IMMEDIATE = 0, 1
+OUTPUT_TIMINGS = ("next_sample", "immediate")
+EIO = 5
+# what read_adc logs beside each sample (on /card/io)
+IO_FIELDS = (("io_us", 1), ("write_us", 1), ("errors", 1))
+
+
+@njit(cache=True, nogil=True)
+def _run(dev, which):
+    """One comedi_do_insnlist; 0, or the driver's errno when it did not run them all."""
+    if dev.mode[M_DRY] != 0:                    # warm-up: the kernels' types, not the card
+        return 0
+    rc = _do_insnlist(dev.handle[0], dev.lists[which])
+    if rc == dev.n_insns[which]:
+        return 0
+    e = _comedi_errno()
+    dev.mode[M_ERRORS] += 1
+    dev.mode[M_ERRNO] = e
+    return e if e > 0 else EIO
+
+
+@njit(cache=True, nogil=True)
+def _poly(cal, x):
+    """comedi_to_physical / comedi_from_physical: sum c_i (x - origin)^i."""
+    d = x - cal[4]
+    y = 0.0
+    p = 1.0
+    for i in range(int(cal[5]) + 1):
+        y += cal[i] * p
+        p *= d
+    return y
+
+
+@njit(cache=True, nogil=True)
+def comedi_read_adc(dev, t, adc_codes, aux):
+    """The cycle's insnlist (next_sample: the held DAC writes, then the reads), then
+    raw -> signed codes; returns 0 or the driver's errno."""
+    n_dac = dev.safe_raw.shape[0]
+    t0 = monotonic_ns(dev.ts)
+    err = _run(dev, CYCLE if dev.mode[M_TIMING] == NEXT_SAMPLE else READ)
+    aux[0] = (monotonic_ns(dev.ts) - t0) * 1e-3
+    aux[1] = dev.io_ns[0] * 1e-3
+    aux[2] = dev.mode[M_ERRORS]
+    if err != 0:
+        return err
+    conv = dev.conv
+    for j in range(adc_codes.shape[0]):
+        raw = dev.data[n_dac + j]
+        if dev.adc_cal[j, 5] < 0.0:
+            adc_codes[j] = int(raw) - dev.raw[0]
+        else:
+            adc_codes[j] = volts_to_code(_poly(dev.adc_cal[j], float(raw)), conv[ADC_LSB], conv[ADC_MIN], conv[ADC_MAX])
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def comedi_write_dac(dev, t, dac_codes):
+    """Signed codes -> raw; next_sample: held for the next cycle's insnlist,
+    immediate: written now.  Returns 0 or the driver's errno."""
+    maxdata = dev.raw[3]
+    for k in range(dac_codes.shape[0]):
+        if dev.dac_cal[k, 5] < 0.0:
+            raw = dac_codes[k] + dev.raw[2]
+        else:
+            raw = int(np.floor(_poly(dev.dac_cal[k], dac_codes[k] * dev.conv[DAC_LSB]) + 0.5))
+        dev.data[k] = min(max(raw, 0), maxdata)
+    if dev.mode[M_TIMING] == NEXT_SAMPLE:
+        return 0
+    t0 = monotonic_ns(dev.ts)
+    err = _run(dev, WRITE)
+    dev.io_ns[0] = monotonic_ns(dev.ts) - t0
+    return err
+
+
+@njit(cache=True, nogil=True)
+def comedi_safe_output(dev, t):
+    """Every output to its safe value now (and held so, for next_sample)."""
+    for k in range(dev.safe_raw.shape[0]):
+        dev.data[k] = dev.safe_raw[k]
+    return _run(dev, SAFE)
+
+
+def _insnlist(records):
+    """A struct comedi_insnlist over an array of struct comedi_insn."""
+    il = np.zeros(1, dtype=cl.INSNLIST_DTYPE)
+    il["n_insns"] = len(records)
+    il["insns"] = records.ctypes.data
+    return il
+
+
+class ComediCard(Card):
+    read_adc = staticmethod(comedi_read_adc)
+    write_dac = staticmethod(comedi_write_dac)
+    safe_output = staticmethod(comedi_safe_output)
+    aux_fields = IO_FIELDS
+    aux_topic = "/card/io"
+    aux_message = "maglevd.CardIo"
+
+    def __init__(self, channels: ChannelMap, comedi):
+        super().__init__(channels)
+        self.settings = comedi               # the validated hal.comedi section
+        self.lib = None
+        self.handle = None
+        self.subdevices = None               # (ai, ao)
+        self.calibration = "not opened"
+        self._keep = ()                      # the insn arrays the lists point into
+
+    @classmethod
+    def from_config(cls, config):
+        return cls(ChannelMap.from_config(config["hal"]), config["hal"]["comedi"])
+
+    # -- lifecycle -----------------------------------------------------------------
+    def open(self):
+        """Open the device, check it against the config, drive the outputs safe."""
+        s = self.settings
+        self.lib = cl.Comedilib(s["library"])
+        handle = self.lib.comedi_open(s["device"].encode())
+        if not handle:
+            raise ComediError(f"hal.comedi.device: cannot open {s['device']}: {self.lib.error()}"
+                              + _device_hint(s["device"]))
+        self.handle = handle
+        try:
+            plan = check_card(self.lib, handle, self.channels, s)
+            self.subdevices = (plan.ai, plan.ao)
+            self.calibration = plan.calibration
+            self.lib.load_for_kernels()
+            self.device = self._device(plan, dry=False)
+            err = comedi_safe_output(self.device, 0.0)
+            if err != 0:
+                raise ComediError(f"hal.comedi: writing the safe value to the outputs failed: {self.lib.error()}")
+        except BaseException:
+            self.lib.comedi_close(handle)
+            self.handle = None
+            self.device = None
+            raise
+
+    def open_for_warm_up(self):
+        """A device of the same types whose kernels never call the card: the loop
+        is compiled or loaded from the cache without touching the outputs."""
+        self.lib = cl.Comedilib(self.settings["library"])
+        self.lib.load_for_kernels()
+        n_adc, n_dac = self.channels.n_adc, self.channels.n_dac
+        plan = Plan(0, 0, [0] * n_adc, [0] * n_dac, 2 ** 16 - 1, 2 ** 12 - 1, np.full((n_adc, 6), -1.0),
+                    np.full((n_dac, 6), -1.0), "dry run", [0] * n_dac)
+        self.device = self._device(plan, dry=True)
+
+    def close(self):
+        """Outputs safe, then release the device."""
+        if self.handle is not None:
+            try:
+                if self.device is not None:
+                    comedi_safe_output(self.device, 0.0)
+            finally:
+                self.lib.comedi_close(self.handle)
+                self.handle = None
+        self.device = None
+
+    # -- the device arrays -----------------------------------------------------------
+    def _device(self, plan, dry):
+        ch, s = self.channels, self.settings
+        n_adc, n_dac = ch.n_adc, ch.n_dac
+        data = np.zeros(n_dac + n_adc, dtype=np.uint32)
+        safe_raw = np.array(plan.safe_raw, dtype=np.uint32)
+        data[:n_dac] = safe_raw
+        safe_data = safe_raw.copy()
+
+        def insns(kinds):
+            rec = np.zeros(len(kinds), dtype=cl.INSN_DTYPE)
+            for i, (insn, subdev, chanspec, buf, at) in enumerate(kinds):
+                rec[i]["insn"], rec[i]["n"], rec[i]["subdev"], rec[i]["chanspec"] = insn, 1, subdev, chanspec
+                rec[i]["data"] = buf.ctypes.data + 4 * at
+            return rec
+        writes = [(cl.INSN_WRITE, plan.ao, plan.ao_specs[k], data, k) for k in range(n_dac)]
+        reads = [(cl.INSN_READ, plan.ai, plan.ai_specs[j], data, n_dac + j) for j in range(n_adc)]
+        safe = [(cl.INSN_WRITE, plan.ao, plan.ao_specs[k], safe_data, k) for k in range(n_dac)]
+        recs = [insns(writes + reads), insns(reads), insns(writes), insns(safe)]
+        lists = [_insnlist(r) for r in recs]
+        self._keep = (recs, lists, safe_data)
+        ai_bits, ao_bits = ch.adc_bits, ch.dac_bits
+        return ComediDevice(
+            handle=np.array([self.handle or 0], dtype=np.intp),
+            lists=np.array([il.ctypes.data for il in lists], dtype=np.intp),
+            n_insns=np.array([len(r) for r in recs], dtype=np.int64),
+            data=data, safe_raw=safe_raw, adc_cal=plan.adc_cal, dac_cal=plan.dac_cal, conv=ch.converter(),
+            raw=np.array([2 ** (ai_bits - 1), plan.ai_maxdata, 2 ** (ao_bits - 1), plan.ao_maxdata], dtype=np.int64),
+            mode=np.array([OUTPUT_TIMINGS.index(s["output_timing"]), 1 if dry else 0, 0, 0], dtype=np.int64),
+            io_ns=np.zeros(2, dtype=np.int64), ts=np.zeros(2, dtype=np.int64))
+
+    @property
+    def errors(self):
+        """How many insnlist calls the driver refused since open."""
+        return 0 if self.device is None else int(self.device.mode[M_ERRORS])
+
+
+Plan = namedtuple("Plan", "ai ao ai_specs ao_specs ai_maxdata ao_maxdata adc_cal dac_cal calibration safe_raw")
+
+
+def _device_hint(device):
+    import os
+    if not os.path.exists(device):
+        return " (no such device: is the driver loaded? `ls /dev/comedi*`, `dmesg | grep -i comedi`)"
+    if not os.access(device, os.R_OK | os.W_OK):
+        return (" (permission: add the user to the group that owns it, usually `iocard`: "
+                "`sudo usermod -aG iocard $USER`, or a udev rule; README \"A Comedi card\")")
+    return ""
+
+
+def _subdevice(lib, handle, configured, kind, what):
+    """The configured subdevice index, or the first of its kind (-1)."""
+    want = cl.SUBD_AI if kind == "ai" else cl.SUBD_AO
+    key = f"hal.comedi.{kind}_subdevice"
+    if configured < 0:
+        sd = lib.comedi_find_subdevice_by_type(handle, want, 0)
+        if sd < 0:
+            raise ComediError(f"{key}: the card has no {what} subdevice")
+        return sd
+    n = lib.comedi_get_n_subdevices(handle)
+    if configured >= n:
+        raise ComediError(f"{key}: {configured}, but the card has subdevices 0..{n - 1}")
+    got = lib.comedi_get_subdevice_type(handle, configured)
+    if got != want:
+        name = cl.SUBDEVICE_TYPES[got] if 0 <= got < len(cl.SUBDEVICE_TYPES) else str(got)
+        raise ComediError(f"{key}: subdevice {configured} is {name}, not {what}")
+    return configured
+
+
+def _range_index(lib, handle, sd, chan, configured, range_v, key):
+    """The range of ±range_v volts on the channel: the configured index checked, or found (-1)."""
+    n = lib.comedi_get_n_ranges(handle, sd, chan)
+    offered = []
+    for r in range(max(n, 0)):
+        rng = lib.comedi_get_range(handle, sd, chan, r)
+        if rng:
+            offered.append((r, rng.contents.min, rng.contents.max, rng.contents.unit))
+    match = [r for r, lo, hi, unit in offered
+             if unit == 0 and abs(lo + range_v) <= 1e-6 * range_v and abs(hi - range_v) <= 1e-6 * range_v]
+    text = ", ".join(f"{r}: [{lo:g}, {hi:g}] {cl.UNITS.get(u, u)}" for r, lo, hi, u in offered) or "none"
+    if configured >= 0:
+        if configured >= len(offered):
+            raise ComediError(f"{key}: range {configured} does not exist on channel {chan}; it offers {text}")
+        if configured not in match:
+            r, lo, hi, u = offered[configured]
+            raise ComediError(f"{key}: range {configured} of channel {chan} is [{lo:g}, {hi:g}] "
+                              f"{cl.UNITS.get(u, u)}, the config needs [-{range_v:g}, {range_v:g}] V; "
+                              f"it offers {text}")
+        return configured
+    if not match:
+        raise ComediError(f"{key}: channel {chan} has no [-{range_v:g}, {range_v:g}] V range; it offers {text}")
+    return match[0]
+
+
+def _softcal(lib, handle, sd, chans, ranges, direction, setting):
+    """float64[n, 6] polynomials for the channels (order -1: none), and what was used."""
+    cal = np.full((len(chans), 6), -1.0)
+    if setting == "none":
+        return cal, "none (offset binary)"
+    flags = lib.comedi_get_subdevice_flags(handle, sd)
+    if flags < 0 or not flags & cl.SDF_SOFT_CALIBRATED:
+        return cal, "hardware (offset binary)"
+    if lib.comedi_get_default_calibration_path is None or lib.comedi_get_softcal_converter is None:
+        return cal, "soft-calibrated card, but this comedilib has no softcal API: uncalibrated"
+    path = lib.comedi_get_default_calibration_path(handle)
+    parsed = lib.comedi_parse_calibration_file(ctypes_string(path)) if path else None
+    if not parsed:
+        return cal, "soft-calibrated card without a calibration file (run comedi_soft_calibrate): uncalibrated"
+    poly = cl.ComediPolynomial()
+    try:
+        for i, (chan, rng) in enumerate(zip(chans, ranges)):
+            if lib.comedi_get_softcal_converter(sd, chan, rng, direction, parsed, poly) < 0:
+                raise ComediError(f"hal.comedi: the calibration file has no converter for subdevice {sd} "
+                                  f"channel {chan} range {rng}; run comedi_soft_calibrate")
+            cal[i, :4] = list(poly.coefficients)
+            cal[i, 4] = poly.expansion_origin
+            cal[i, 5] = min(int(poly.order), 3)
+    finally:
+        if lib.comedi_cleanup_calibration is not None:
+            lib.comedi_cleanup_calibration(parsed)
+    return cal, "software (comedi_get_softcal_converter)"
+
+
+def ctypes_string(address):
+    import ctypes
+    return ctypes.string_at(address)
+
+
+def check_card(lib, handle, channels, s):
+    """Everything the loop needs from the card, checked against the config (ComediError
+    naming the key, the channel and what the card offers on a mismatch)."""
+    ai = _subdevice(lib, handle, s["ai_subdevice"], "ai", "analog input")
+    ao = _subdevice(lib, handle, s["ao_subdevice"], "ao", "analog output")
+    specs, maxdata, used_ranges = {}, {}, {}
+    for kind, sd, chans, ranges, arefs, bits, range_v in (
+            ("ai", ai, s["ai_channels"], s["ai_ranges"], s["ai_arefs"], channels.adc_bits, channels.adc_range_v),
+            ("ao", ao, s["ao_channels"], s["ao_ranges"], s["ao_arefs"], channels.dac_bits, channels.dac_range_v)):
+        n_chan = lib.comedi_get_n_channels(handle, sd)
+        names = channels.adc_names if kind == "ai" else channels.dac_names
+        specs[kind], used_ranges[kind] = [], []
+        for i, chan in enumerate(chans):
+            key = f"hal.comedi.{kind}_channels[{i}] ({names[i]})"
+            if chan >= n_chan:
+                raise ComediError(f"{key}: channel {chan}, but subdevice {sd} has channels 0..{n_chan - 1}")
+            md = lib.comedi_get_maxdata(handle, sd, chan)
+            if md != 2 ** bits - 1:
+                width = f"{md.bit_length()}-bit (maxdata {md})" if md else "no maxdata"
+                conf = "hal.adc_bits" if kind == "ai" else "hal.dac_bits"
+                raise ComediError(f"{key}: the card's converter is {width}, {conf} is {bits}")
+            maxdata.setdefault(kind, md)
+            rng = _range_index(lib, handle, sd, chan, ranges[i], range_v, f"hal.comedi.{kind}_ranges[{i}] ({names[i]})")
+            used_ranges[kind].append(rng)
+            specs[kind].append(cl.cr_pack(chan, rng, cl.AREFS[arefs[i]]))
+    adc_cal, ai_how = _softcal(lib, handle, ai, s["ai_channels"], used_ranges["ai"], cl.COMEDI_TO_PHYSICAL,
+                               s["calibration"])
+    dac_cal, ao_how = _softcal(lib, handle, ao, s["ao_channels"], used_ranges["ao"], cl.COMEDI_FROM_PHYSICAL,
+                               s["calibration"])
+    safe_raw = []
+    for k in range(channels.n_dac):
+        if dac_cal[k, 5] < 0:
+            safe_raw.append(2 ** (channels.dac_bits - 1))
+        else:
+            safe_raw.append(int(min(max(np.floor(_poly.py_func(dac_cal[k], 0.0) + 0.5), 0), maxdata["ao"])))
+    return Plan(ai, ao, specs["ai"], specs["ao"], maxdata["ai"], maxdata["ao"], adc_cal, dac_cal,
+                f"inputs: {ai_how}; outputs: {ao_how}", safe_raw)

@@ -1,0 +1,86 @@
+"""What a Comedi card offers, the way comedilib's `comedi_board_info` shows it, and
+whether it matches the config (hal.comedi_card.check_card)."""
+from hal import comedi_lib as cl
+from hal.comedi_card import check_card
+from hal.comedi_lib import ComediError
+
+
+def rated_samples_per_s(lib, handle, subdevice, n_channels):
+    """The subdevice's fastest aggregate conversion rate from comedi_get_cmd_generic_timed
+    (convert_arg: ns per conversion), or None where the driver has no timed command."""
+    if lib.comedi_get_cmd_generic_timed is None:
+        return None
+    cmd = cl.ComediCmd()
+    if lib.comedi_get_cmd_generic_timed(handle, subdevice, cmd, n_channels, 0) < 0 or cmd.convert_arg == 0:
+        return None
+    return 1e9 / cmd.convert_arg
+
+
+def _ranges(lib, handle, sd, chan):
+    out = []
+    for r in range(max(lib.comedi_get_n_ranges(handle, sd, chan), 0)):
+        rng = lib.comedi_get_range(handle, sd, chan, r)
+        if rng:
+            out.append((rng.contents.min, rng.contents.max, cl.UNITS.get(rng.contents.unit, str(rng.contents.unit))))
+    return out
+
+
+def probe(settings, channels):
+    """{driver, board, subdevices: [...], match: 'ok ...' or the mismatch} for the
+    configured device; ComediError when the library or the device cannot be opened."""
+    lib = cl.Comedilib(settings["library"])
+    handle = lib.comedi_open(settings["device"].encode())
+    if not handle:
+        from hal.comedi_card import _device_hint
+        raise ComediError(f"hal.comedi.device: cannot open {settings['device']}: {lib.error()}"
+                          + _device_hint(settings["device"]))
+    try:
+        info = {"device": settings["device"], "library": lib.name,
+                "driver": (lib.comedi_get_driver_name(handle) or b"").decode(),
+                "board": (lib.comedi_get_board_name(handle) or b"").decode(), "subdevices": []}
+        for sd in range(lib.comedi_get_n_subdevices(handle)):
+            kind = lib.comedi_get_subdevice_type(handle, sd)
+            entry = {"index": sd, "type": cl.SUBDEVICE_TYPES[kind] if 0 <= kind < len(cl.SUBDEVICE_TYPES) else str(kind)}
+            if kind != 0:
+                n = lib.comedi_get_n_channels(handle, sd)
+                flags = lib.comedi_get_subdevice_flags(handle, sd)
+                entry.update(channels=n, maxdata=lib.comedi_get_maxdata(handle, sd, 0), ranges=_ranges(lib, handle, sd, 0),
+                             soft_calibrated=bool(flags >= 0 and flags & cl.SDF_SOFT_CALIBRATED))
+                if kind == cl.SUBD_AI:
+                    entry["rated_samples_per_s"] = rated_samples_per_s(lib, handle, sd, channels.n_adc)
+            info["subdevices"].append(entry)
+        try:
+            plan = check_card(lib, handle, channels, settings)
+            info["match"] = (f"ok: inputs on subdevice {plan.ai}, outputs on subdevice {plan.ao}; "
+                             f"calibration {plan.calibration}")
+            info["ok"] = True
+        except ComediError as e:
+            info["match"] = f"NO: {e}"
+            info["ok"] = False
+        return info
+    finally:
+        lib.comedi_close(handle)
+
+
+def format_probe(info):
+    """comedi_board_info's layout, then the config check."""
+    lines = ["overall info:", f"  device: {info['device']}  (library {info['library']})",
+             f"  driver name: {info['driver']}", f"  board name: {info['board']}",
+             f"  number of subdevices: {len(info['subdevices'])}"]
+    for s in info["subdevices"]:
+        lines.append(f"subdevice {s['index']}:")
+        lines.append(f"  type: {s['type']}")
+        if "channels" not in s:
+            continue
+        lines.append(f"  number of channels: {s['channels']}")
+        lines.append(f"  max data value: {s['maxdata']}  ({s['maxdata'].bit_length()}-bit)")
+        lines.append("  ranges (channel 0): " + " ".join(f"[{lo:g},{hi:g}]{' ' + u if u else ''}"
+                                                     for lo, hi, u in s["ranges"]))
+        if s["soft_calibrated"]:
+            lines.append("  software calibrated (comedi_soft_calibrate)")
+        if "rated_samples_per_s" in s:
+            r = s["rated_samples_per_s"]
+            lines.append(f"  rated aggregate speed: {r / 1e3:,.0f} kS/s" if r else
+                         "  rated aggregate speed: unknown (no timed command)")
+    lines.append(f"matches the config: {info['match']}")
+    return "\n".join(lines)
