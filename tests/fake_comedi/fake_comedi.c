@@ -392,3 +392,11 @@ int fake_comedi_counters(unsigned long *out)
 	memcpy(out, last_opened->counters, sizeof last_opened->counters);
 	return 0;
 }
+
+/* for the tests: what output `chan` of subdevice `sd` holds now (-1: no such output) */
+long fake_comedi_ao(int sd, int chan)
+{
+	if (!last_opened || sd < 0 || sd >= last_opened->n_subd || chan < 0 || chan >= MAX_CHAN)
+		return -1;
+	return last_opened->subd[sd].value[chan];
+}
