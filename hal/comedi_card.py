@@ -35,9 +35,11 @@ _do_insnlist = types.ExternalFunction("comedi_do_insnlist", types.int32(types.in
 _comedi_errno = types.ExternalFunction("comedi_errno", types.int32())
 
 ComediDevice = namedtuple("ComediDevice", (
-    "handle",      # intp[1]     comedi_t *
-    "lists",       # intp[4]     addresses of the insnlists: cycle, read, write, safe
-    "n_insns",     # int64[4]    their lengths
+    "handle",      # intp[2]     comedi_t * of the input card and of the output card (the same one, or
+                   #             hal.comedi.ao_device)
+    "lists",       # intp[5]     addresses of the insnlists: cycle, cycle's writes, read, write, safe
+    "n_insns",     # int64[5]    their lengths (0: not used)
+    "list_card",   # int64[5]    the card each is sent to (index into handle)
     "data",        # uint32[n_dac + n_adc]  the insns' data: DAC raw codes, then ADC raw codes
     "safe_raw",    # uint32[n_dac]          the DAC raw codes of the safe value (0 V)
     "adc_cal",     # float64[n_adc, 6]      per channel: 4 coefficients, origin, order (-1: offset binary)
@@ -48,7 +50,7 @@ ComediDevice = namedtuple("ComediDevice", (
     "io_ns",       # int64[2]    the last write insnlist's time (immediate), scratch
     "ts",          # int64[2]    scratch timespec
 ))
-CYCLE, READ, WRITE, SAFE = range(4)
+CYCLE, CYCLE_WRITES, READ, WRITE, SAFE = range(5)
 M_TIMING, M_DRY, M_ERRORS, M_ERRNO = range(4)
 NEXT_SAMPLE, IMMEDIATE = 0, 1
 OUTPUT_TIMINGS = ("next_sample", "immediate")
@@ -60,9 +62,9 @@ IO_FIELDS = (("io_us", 1), ("write_us", 1), ("errors", 1))
 @njit(cache=True, nogil=True)
 def _run(dev, which):
     """One comedi_do_insnlist; 0, or the driver's errno when it did not run them all."""
-    if dev.mode[M_DRY] != 0:                    # warm-up: the kernels' types, not the card
+    if dev.mode[M_DRY] != 0 or dev.n_insns[which] == 0:     # warm-up: the kernels' types, not the card
         return 0
-    rc = _do_insnlist(dev.handle[0], dev.lists[which])
+    rc = _do_insnlist(dev.handle[dev.list_card[which]], dev.lists[which])
     if rc == dev.n_insns[which]:
         return 0
     e = _comedi_errno()
@@ -85,11 +87,17 @@ def _poly(cal, x):
 
 @njit(cache=True, nogil=True)
 def comedi_read_adc(dev, t, adc_codes, aux):
-    """The cycle's insnlist (next_sample: the held DAC writes, then the reads), then
-    raw -> signed codes; returns 0 or the driver's errno."""
+    """The cycle's insnlist (next_sample: the held DAC writes, then the reads; two lists
+    when the outputs are on a second card), then raw -> signed codes; returns 0 or
+    the driver's errno."""
     n_dac = dev.safe_raw.shape[0]
     t0 = monotonic_ns(dev.ts)
-    err = _run(dev, CYCLE if dev.mode[M_TIMING] == NEXT_SAMPLE else READ)
+    if dev.mode[M_TIMING] == NEXT_SAMPLE:
+        err = _run(dev, CYCLE_WRITES)            # outputs on their own card (hal.comedi.ao_device)
+        if err == 0:
+            err = _run(dev, CYCLE)
+    else:
+        err = _run(dev, READ)
     aux[0] = (monotonic_ns(dev.ts) - t0) * 1e-3
     aux[1] = dev.io_ns[0] * 1e-3
     aux[2] = dev.mode[M_ERRORS]
@@ -132,10 +140,10 @@ def comedi_safe_output(dev, t):
     return _run(dev, SAFE)
 
 
-def _insnlist(records):
-    """A struct comedi_insnlist over an array of struct comedi_insn."""
+def _insnlist(records, n):
+    """A struct comedi_insnlist over the first n of an array of struct comedi_insn."""
     il = np.zeros(1, dtype=cl.INSNLIST_DTYPE)
-    il["n_insns"] = len(records)
+    il["n_insns"] = n
     il["insns"] = records.ctypes.data
     return il
 
@@ -152,7 +160,7 @@ class ComediCard(Card):
         super().__init__(channels)
         self.settings = comedi               # the validated hal.comedi section
         self.lib = None
-        self.handle = None
+        self.handles = ()                    # (input card, output card): one handle twice, or two
         self.subdevices = None               # (ai, ao)
         self.calibration = "not opened"
         self._keep = ()                      # the insn arrays the lists point into
@@ -161,28 +169,38 @@ class ComediCard(Card):
     def from_config(cls, config):
         return cls(ChannelMap.from_config(config["hal"]), config["hal"]["comedi"])
 
+    @property
+    def handle(self):
+        """The input card's comedi_t * (None when closed)."""
+        return self.handles[0] if self.handles else None
+
     # -- lifecycle -----------------------------------------------------------------
+    def _open_device(self, path, key):
+        handle = self.lib.comedi_open(path.encode())
+        if not handle:
+            raise ComediError(f"{key}: cannot open {path}: {self.lib.error()}" + _device_hint(path))
+        return handle
+
     def open(self):
-        """Open the device, check it against the config, drive the outputs safe."""
+        """Open the card(s), check them against the config, drive the outputs safe."""
         s = self.settings
         self.lib = cl.Comedilib(s["library"])
-        handle = self.lib.comedi_open(s["device"].encode())
-        if not handle:
-            raise ComediError(f"hal.comedi.device: cannot open {s['device']}: {self.lib.error()}"
-                              + _device_hint(s["device"]))
-        self.handle = handle
+        opened = [self._open_device(s["device"], "hal.comedi.device")]
         try:
-            plan = check_card(self.lib, handle, self.channels, s)
+            if s["ao_device"] and s["ao_device"] != s["device"]:
+                opened.append(self._open_device(s["ao_device"], "hal.comedi.ao_device"))
+            self.handles = (opened[0], opened[-1])
+            plan = check_card(self.lib, self.handles, self.channels, s)
             self.subdevices = (plan.ai, plan.ao)
             self.calibration = plan.calibration
             self.lib.load_for_kernels()
             self.device = self._device(plan, dry=False)
-            err = comedi_safe_output(self.device, 0.0)
-            if err != 0:
+            if comedi_safe_output(self.device, 0.0) != 0:
                 raise ComediError(f"hal.comedi: writing the safe value to the outputs failed: {self.lib.error()}")
         except BaseException:
-            self.lib.comedi_close(handle)
-            self.handle = None
+            for h in opened:
+                self.lib.comedi_close(h)
+            self.handles = ()
             self.device = None
             raise
 
@@ -194,17 +212,19 @@ class ComediCard(Card):
         n_adc, n_dac = self.channels.n_adc, self.channels.n_dac
         plan = Plan(0, 0, [0] * n_adc, [0] * n_dac, 2 ** 16 - 1, 2 ** 12 - 1, np.full((n_adc, 6), -1.0),
                     np.full((n_dac, 6), -1.0), "dry run", [0] * n_dac)
+        self.handles = ()
         self.device = self._device(plan, dry=True)
 
     def close(self):
-        """Outputs safe, then release the device."""
-        if self.handle is not None:
+        """Outputs safe, then release the card(s)."""
+        if self.handles:
             try:
                 if self.device is not None:
                     comedi_safe_output(self.device, 0.0)
             finally:
-                self.lib.comedi_close(self.handle)
-                self.handle = None
+                for h in sorted(set(self.handles), key=self.handles.index):
+                    self.lib.comedi_close(h)
+                self.handles = ()
         self.device = None
 
     # -- the device arrays -----------------------------------------------------------
@@ -217,22 +237,28 @@ class ComediCard(Card):
         safe_data = safe_raw.copy()
 
         def insns(kinds):
-            rec = np.zeros(len(kinds), dtype=cl.INSN_DTYPE)
+            rec = np.zeros(max(len(kinds), 1), dtype=cl.INSN_DTYPE)
             for i, (insn, subdev, chanspec, buf, at) in enumerate(kinds):
                 rec[i]["insn"], rec[i]["n"], rec[i]["subdev"], rec[i]["chanspec"] = insn, 1, subdev, chanspec
                 rec[i]["data"] = buf.ctypes.data + 4 * at
-            return rec
+            return rec, len(kinds)
         writes = [(cl.INSN_WRITE, plan.ao, plan.ao_specs[k], data, k) for k in range(n_dac)]
         reads = [(cl.INSN_READ, plan.ai, plan.ai_specs[j], data, n_dac + j) for j in range(n_adc)]
         safe = [(cl.INSN_WRITE, plan.ao, plan.ao_specs[k], safe_data, k) for k in range(n_dac)]
-        recs = [insns(writes + reads), insns(reads), insns(writes), insns(safe)]
-        lists = [_insnlist(r) for r in recs]
-        self._keep = (recs, lists, safe_data)
+        two_cards = len(set(self.handles)) == 2
+        # CYCLE, CYCLE_WRITES, READ, WRITE, SAFE (one card: the cycle's writes lead its one list)
+        built = [insns(reads if two_cards else writes + reads), insns(writes if two_cards else []), insns(reads),
+                 insns(writes), insns(safe)]
+        cards = [0, 1, 0, 1, 1]
+        lists = [_insnlist(rec, n) for rec, n in built]
+        self._keep = (built, lists, safe_data)
         ai_bits, ao_bits = ch.adc_bits, ch.dac_bits
+        handles = self.handles or (0, 0)
         return ComediDevice(
-            handle=np.array([self.handle or 0], dtype=np.intp),
+            handle=np.array(handles, dtype=np.intp),
             lists=np.array([il.ctypes.data for il in lists], dtype=np.intp),
-            n_insns=np.array([len(r) for r in recs], dtype=np.int64),
+            n_insns=np.array([n for _, n in built], dtype=np.int64),
+            list_card=np.array(cards, dtype=np.int64),
             data=data, safe_raw=safe_raw, adc_cal=plan.adc_cal, dac_cal=plan.dac_cal, conv=ch.converter(),
             raw=np.array([2 ** (ai_bits - 1), plan.ai_maxdata, 2 ** (ao_bits - 1), plan.ao_maxdata], dtype=np.int64),
             mode=np.array([OUTPUT_TIMINGS.index(s["output_timing"]), 1 if dry else 0, 0, 0], dtype=np.int64),
@@ -335,15 +361,18 @@ def ctypes_string(address):
     return ctypes.string_at(address)
 
 
-def check_card(lib, handle, channels, s):
-    """Everything the loop needs from the card, checked against the config (ComediError
-    naming the key, the channel and what the card offers on a mismatch)."""
-    ai = _subdevice(lib, handle, s["ai_subdevice"], "ai", "analog input")
-    ao = _subdevice(lib, handle, s["ao_subdevice"], "ao", "analog output")
+def check_card(lib, handles, channels, s):
+    """Everything the loop needs from the card(s) (handles: the input card's and the
+    output card's, the same one twice without hal.comedi.ao_device), checked against
+    the config (ComediError naming the key, the channel and what the card offers)."""
+    ai = _subdevice(lib, handles[0], s["ai_subdevice"], "ai", "analog input")
+    ao = _subdevice(lib, handles[1], s["ao_subdevice"], "ao", "analog output")
     specs, maxdata, used_ranges = {}, {}, {}
-    for kind, sd, chans, ranges, arefs, bits, range_v in (
-            ("ai", ai, s["ai_channels"], s["ai_ranges"], s["ai_arefs"], channels.adc_bits, channels.adc_range_v),
-            ("ao", ao, s["ao_channels"], s["ao_ranges"], s["ao_arefs"], channels.dac_bits, channels.dac_range_v)):
+    for kind, handle, sd, chans, ranges, arefs, bits, range_v in (
+            ("ai", handles[0], ai, s["ai_channels"], s["ai_ranges"], s["ai_arefs"], channels.adc_bits,
+             channels.adc_range_v),
+            ("ao", handles[1], ao, s["ao_channels"], s["ao_ranges"], s["ao_arefs"], channels.dac_bits,
+             channels.dac_range_v)):
         n_chan = lib.comedi_get_n_channels(handle, sd)
         names = channels.adc_names if kind == "ai" else channels.dac_names
         specs[kind], used_ranges[kind] = [], []
@@ -360,9 +389,9 @@ def check_card(lib, handle, channels, s):
             rng = _range_index(lib, handle, sd, chan, ranges[i], range_v, f"hal.comedi.{kind}_ranges[{i}] ({names[i]})")
             used_ranges[kind].append(rng)
             specs[kind].append(cl.cr_pack(chan, rng, cl.AREFS[arefs[i]]))
-    adc_cal, ai_how = _softcal(lib, handle, ai, s["ai_channels"], used_ranges["ai"], cl.COMEDI_TO_PHYSICAL,
+    adc_cal, ai_how = _softcal(lib, handles[0], ai, s["ai_channels"], used_ranges["ai"], cl.COMEDI_TO_PHYSICAL,
                                s["calibration"])
-    dac_cal, ao_how = _softcal(lib, handle, ao, s["ao_channels"], used_ranges["ao"], cl.COMEDI_FROM_PHYSICAL,
+    dac_cal, ao_how = _softcal(lib, handles[1], ao, s["ao_channels"], used_ranges["ao"], cl.COMEDI_FROM_PHYSICAL,
                                s["calibration"])
     safe_raw = []
     for k in range(channels.n_dac):

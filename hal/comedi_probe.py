@@ -25,46 +25,67 @@ def _ranges(lib, handle, sd, chan):
     return out
 
 
+def _describe(lib, handle, path, n_adc):
+    info = {"device": path, "driver": (lib.comedi_get_driver_name(handle) or b"").decode(),
+            "board": (lib.comedi_get_board_name(handle) or b"").decode(), "subdevices": []}
+    for sd in range(lib.comedi_get_n_subdevices(handle)):
+        kind = lib.comedi_get_subdevice_type(handle, sd)
+        entry = {"index": sd, "type": cl.SUBDEVICE_TYPES[kind] if 0 <= kind < len(cl.SUBDEVICE_TYPES) else str(kind)}
+        if kind != 0:
+            flags = lib.comedi_get_subdevice_flags(handle, sd)
+            entry.update(channels=lib.comedi_get_n_channels(handle, sd), maxdata=lib.comedi_get_maxdata(handle, sd, 0),
+                         ranges=_ranges(lib, handle, sd, 0),
+                         soft_calibrated=bool(flags >= 0 and flags & cl.SDF_SOFT_CALIBRATED))
+            if kind == cl.SUBD_AI:
+                entry["rated_samples_per_s"] = rated_samples_per_s(lib, handle, sd, n_adc)
+        info["subdevices"].append(entry)
+    return info
+
+
 def probe(settings, channels):
-    """{driver, board, subdevices: [...], match: 'ok ...' or the mismatch} for the
-    configured device; ComediError when the library or the device cannot be opened."""
+    """{library, cards: [{device, driver, board, subdevices}], match, ok} for the
+    configured card (and hal.comedi.ao_device); ComediError when the library or a
+    device cannot be opened."""
+    from hal.comedi_card import _device_hint
     lib = cl.Comedilib(settings["library"])
-    handle = lib.comedi_open(settings["device"].encode())
-    if not handle:
-        from hal.comedi_card import _device_hint
-        raise ComediError(f"hal.comedi.device: cannot open {settings['device']}: {lib.error()}"
-                          + _device_hint(settings["device"]))
+    paths = [("hal.comedi.device", settings["device"])]
+    if settings["ao_device"] and settings["ao_device"] != settings["device"]:
+        paths.append(("hal.comedi.ao_device", settings["ao_device"]))
+    handles = []
     try:
-        info = {"device": settings["device"], "library": lib.name,
-                "driver": (lib.comedi_get_driver_name(handle) or b"").decode(),
-                "board": (lib.comedi_get_board_name(handle) or b"").decode(), "subdevices": []}
-        for sd in range(lib.comedi_get_n_subdevices(handle)):
-            kind = lib.comedi_get_subdevice_type(handle, sd)
-            entry = {"index": sd, "type": cl.SUBDEVICE_TYPES[kind] if 0 <= kind < len(cl.SUBDEVICE_TYPES) else str(kind)}
-            if kind != 0:
-                n = lib.comedi_get_n_channels(handle, sd)
-                flags = lib.comedi_get_subdevice_flags(handle, sd)
-                entry.update(channels=n, maxdata=lib.comedi_get_maxdata(handle, sd, 0), ranges=_ranges(lib, handle, sd, 0),
-                             soft_calibrated=bool(flags >= 0 and flags & cl.SDF_SOFT_CALIBRATED))
-                if kind == cl.SUBD_AI:
-                    entry["rated_samples_per_s"] = rated_samples_per_s(lib, handle, sd, channels.n_adc)
-            info["subdevices"].append(entry)
+        for key, path in paths:
+            handle = lib.comedi_open(path.encode())
+            if not handle:
+                raise ComediError(f"{key}: cannot open {path}: {lib.error()}" + _device_hint(path))
+            handles.append(handle)
+        info = {"library": lib.name, "cards": [_describe(lib, h, p, channels.n_adc) for h, (_, p) in zip(handles, paths)]}
         try:
-            plan = check_card(lib, handle, channels, settings)
-            info["match"] = (f"ok: inputs on subdevice {plan.ai}, outputs on subdevice {plan.ao}; "
-                             f"calibration {plan.calibration}")
+            plan = check_card(lib, (handles[0], handles[-1]), channels, settings)
+            where = f"inputs on subdevice {plan.ai}, outputs on subdevice {plan.ao}"
+            if len(handles) == 2:
+                where += f" of {paths[1][1]}"
+            info["match"] = f"ok: {where}; calibration {plan.calibration}"
             info["ok"] = True
         except ComediError as e:
             info["match"] = f"NO: {e}"
             info["ok"] = False
         return info
     finally:
-        lib.comedi_close(handle)
+        for h in handles:
+            lib.comedi_close(h)
 
 
 def format_probe(info):
     """comedi_board_info's layout, then the config check."""
-    lines = ["overall info:", f"  device: {info['device']}  (library {info['library']})",
+    lines = []
+    for card in info["cards"]:
+        lines += _format_card(card, info["library"])
+    lines.append(f"matches the config: {info['match']}")
+    return "\n".join(lines)
+
+
+def _format_card(info, library):
+    lines = ["overall info:", f"  device: {info['device']}  (library {library})",
              f"  driver name: {info['driver']}", f"  board name: {info['board']}",
              f"  number of subdevices: {len(info['subdevices'])}"]
     for s in info["subdevices"]:
@@ -82,5 +103,4 @@ def format_probe(info):
             r = s["rated_samples_per_s"]
             lines.append(f"  rated aggregate speed: {r / 1e3:,.0f} kS/s" if r else
                          "  rated aggregate speed: unknown (no timed command)")
-    lines.append(f"matches the config: {info['match']}")
-    return "\n".join(lines)
+    return lines

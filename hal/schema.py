@@ -7,6 +7,8 @@ AREF_CHOICES = ("ground", "common", "diff", "other")
 
 COMEDI = {
     "device": Param("/dev/comedi0", "str", "", "the card's device file"),
+    "ao_device": Param("", "str", "", "the outputs' card when it is another one (an NI M-series board has 4 "
+                       "analog outputs, the stage needs 5: e.g. a PCI-6733 beside a PCI-6259); \"\": hal.comedi.device"),
     "library": Param("libcomedi.so.0", "str", "", "comedilib to load: a soname (the system's, Debian libcomedi0) "
                      "or a path"),
     "ai_subdevice": Param(-1, "int", "", "analog-input subdevice; -1: the card's first", min=-1),

@@ -349,3 +349,71 @@ def test_card_test_reports_io_time_with_the_outputs_safe(fake_lib, card_file, da
     assert "card I/O" in r.stdout and "rated AI speed 1,250 kS/s; the loop needs 10 x 5000 Hz = 50 kS/s: enough" \
         in r.stdout
     assert r.returncode in (0, 1) and ("the card keeps up" in r.stdout) == (r.returncode == 0)
+
+
+def test_maglevd_sim_refuses_a_hardware_card(tmp_path):
+    r = maglevd("sim", "--config", os.path.join(REPO, "configs", "default.yaml"), "--duration", "0.1", "--out",
+                str(tmp_path / "x.mcap"), "--set", "hal.backend=comedi")
+    assert r.returncode == 2 and "`maglevd sim` runs the simulated stage" in r.stderr
+    assert not (tmp_path / "x.mcap").exists()
+
+
+# -- opt-in: the kernel's comedi_test driver ---------------------------------------------------
+COMEDI_TEST_DEVICE = os.environ.get("MAGLEVD_COMEDI_TEST_DEVICE")
+
+
+@pytest.mark.skipif(not COMEDI_TEST_DEVICE, reason="opt-in: `sudo modprobe comedi_test` and set "
+                    "MAGLEVD_COMEDI_TEST_DEVICE=/dev/comediN (README, \"A Comedi card\")")
+def test_the_kernels_comedi_test_driver(tmp_path):
+    """comedi_test: 8 AI and 8 AO channels, 16-bit, each AO channel read back on the AI
+    channel of the same number.  The coil outputs 0..4 are read back as the current
+    monitors; the gap sensors read the flat channels 5..7."""
+    overrides = ["hal.backend=comedi", f"hal.comedi.device={COMEDI_TEST_DEVICE}", "hal.adc_bits=16",
+                 "hal.dac_bits=16", "hal.comedi.ai_channels=[5,6,7,5,6,0,1,2,3,4]",
+                 "hal.comedi.ai_arefs=[ground,ground,ground,ground,ground,ground,ground,ground,ground,ground]"]
+    config = load(None, overrides)
+    card = make_card(config)
+    card.open()
+    adc, aux, dac = np.zeros(10, np.int32), np.zeros(3), np.zeros(5, np.int32)
+    for k in range(-32768, 32768, 97):
+        dac[:] = k
+        assert comedi_write_dac(card.device, 0.0, dac) == 0 and comedi_read_adc(card.device, 0.0, adc, aux) == 0
+        assert list(adc[5:10]) == [k] * 5
+    card.close()
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({"loop": {"rate_hz": 5000.0}}))
+    sets = [a for o in overrides for a in ("--set", o)]
+    r = maglevd("card", "probe", "--config", str(cfg), *sets)
+    assert r.returncode == 0 and "driver name: comedi_test" in r.stdout, r.stdout + r.stderr
+    r = maglevd("card", "test", "--config", str(cfg), "--seconds", "1", *sets)
+    assert "outputs at their safe value throughout" in r.stdout, r.stdout + r.stderr
+
+
+def test_outputs_on_a_second_card_one_insnlist_per_card_per_cycle(fake_lib, tmp_path):
+    """An M-series board has 4 analog outputs, the stage needs 5: hal.comedi.ao_device
+    puts the outputs on a second card (a PCI-6733 beside a PCI-6259)."""
+    inputs, outputs = tmp_path / "6259.txt", tmp_path / "6733.txt"
+    inputs.write_text("board pci-6259\nsubdevice ai 32 65535 -10 10\nsubdevice ao 4 65535 -10 10\n"
+                      f"stats {tmp_path / 'in.txt'}\n")
+    outputs.write_text(f"board pci-6733\nsubdevice ao 8 65535 -10 10\nstats {tmp_path / 'out.txt'}\n")
+    config = comedi_config(fake_lib, str(inputs), f"hal.comedi.ao_device={outputs}", "hal.comedi.ao_subdevice=-1",
+                           "hal.dac_bits=16", "controller.type=pid", "safety.enabled=false", "loop.rate_hz=5000")
+    card = make_card(config)
+    card.open()
+    loop = make_loop(config, card)
+    _CONFIGS[id(loop)] = config
+    rows, status = _run(loop, 200)
+    assert np.any(rows[:, loop.layout.dac] != 0)
+    card.close()
+    read_in = dict(ln.split() for ln in (tmp_path / "in.txt").read_text().splitlines() if not ln.startswith("ao"))
+    read_out = (tmp_path / "out.txt").read_text().splitlines()
+    assert int(read_in["insnlist"]) == 200 and int(read_in["writes"]) == 0          # the inputs' card: reads only
+    out = dict(ln.split() for ln in read_out if not ln.startswith("ao"))
+    assert int(out["insnlist"]) == 200 + 3 and int(out["reads"]) == 0              # + safe on open, loop end, close
+    assert [ln for ln in read_out if ln.startswith("ao 0 ")][:5] == [f"ao 0 {k} 32768" for k in range(5)]
+    r = maglevd("card", "probe", "--set", "hal.backend=comedi", "--set", f"hal.comedi.device={inputs}",
+                "--set", f"hal.comedi.ao_device={outputs}", "--set", f"hal.comedi.library={fake_lib}",
+                "--set", "hal.dac_bits=16")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "board name: pci-6259" in r.stdout and "board name: pci-6733" in r.stdout
+    assert f"outputs on subdevice 0 of {outputs}" in r.stdout

@@ -14,6 +14,9 @@ def cmd_sim(args):
             apply_override(config, "controller.type", args.controller, "--controller")
         if args.seed is not None:
             apply_override(config, "sim.seed", args.seed, "--seed")
+        if config["hal"]["backend"] != "sim":
+            raise ConfigError(f"hal.backend is {config['hal']['backend']!r}: `maglevd sim` runs the simulated stage "
+                              "in lockstep, faster than real time; a hardware card runs under `maglevd run`")
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ConfigError(f"--duration: must be a positive number of seconds, got {args.duration}")
         check_output_path(args.out)
