@@ -417,3 +417,42 @@ def test_outputs_on_a_second_card_one_insnlist_per_card_per_cycle(fake_lib, tmp_
     assert r.returncode == 0, r.stdout + r.stderr
     assert "board name: pci-6259" in r.stdout and "board name: pci-6733" in r.stdout
     assert f"outputs on subdevice 0 of {outputs}" in r.stdout
+
+
+def test_the_example_config_matches_the_cards_it_describes(fake_lib, tmp_path):
+    """configs/comedi_example.yaml against fakes shaped like a PCI-6259 and a PCI-6733."""
+    inputs, outputs = tmp_path / "6259.txt", tmp_path / "6733.txt"
+    inputs.write_text("driver ni_pcimio\nboard pci-6259\nsubdevice ai 32 65535 -10 10 -5 5 -2 2 -1 1 -0.5 0.5 "
+                      "-0.2 0.2 -0.1 0.1\nsubdevice ao 4 65535 -10 10 -5 5\nflags 0 2000\n")
+    outputs.write_text("driver ni_pcimio\nboard pci-6733\nsubdevice unused 0 0\nsubdevice ao 8 65535 -10 10\n")
+    r = maglevd("card", "probe", "--config", os.path.join(REPO, "configs", "comedi_example.yaml"),
+                "--set", f"hal.comedi.device={inputs}", "--set", f"hal.comedi.ao_device={outputs}",
+                "--set", f"hal.comedi.library={fake_lib}")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "matches the config: ok: inputs on subdevice 0, outputs on subdevice 1 of" in r.stdout
+    assert "soft-calibrated card without a calibration file (run comedi_soft_calibrate): uncalibrated" in r.stdout
+
+
+def test_a_software_calibration_is_applied_both_ways(fake_lib, card_file):
+    """NI M-series: comedilib's polynomials (comedi_get_softcal_converter) map raw <->
+    volts; here an input offset of 10 mV and an output gain error of +1 %."""
+    cal = ("flags 0 2000\nflags 2 2000\n"
+           f"softcal 0 0 0.01 {20 / 65536!r} 32768\n"          # inputs: volts = 0.01 + (raw - 32768) * 20/65536
+           f"softcal 2 1 2048 {1.01 * 4096 / 20!r} 0\n"        # outputs: raw = 2048 + 1.01 * volts * 4096/20
+           "value 0 0 32768\n")
+    card = make_card(comedi_config(fake_lib, card_file(cal)))
+    card.open()
+    assert card.calibration == "inputs: software (comedi_get_softcal_converter); outputs: software " \
+                               "(comedi_get_softcal_converter)"
+    adc, aux = np.zeros(10, np.int32), np.zeros(3)
+    comedi_write_dac(card.device, 0.0, np.array([1000, -1000, 0, 2047, -2048], np.int32))
+    assert comedi_read_adc(card.device, 0.0, adc, aux) == 0
+    assert adc[0] == round(0.01 / (10 / 32768))                          # 10 mV offset: 33 codes
+    assert ao_values(fake_lib) == [2048 + round(1.01 * k) for k in (1000, -1000, 0)] + [4095, 0]   # clipped
+    card.close()
+    card = make_card(comedi_config(fake_lib, card_file(cal), "hal.comedi.calibration=none"))
+    card.open()
+    assert card.calibration.startswith("inputs: none")
+    comedi_read_adc(card.device, 0.0, adc, aux)
+    assert adc[0] == 0
+    card.close()
