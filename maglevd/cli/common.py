@@ -1,5 +1,6 @@
 """What every `maglevd` subcommand shares: exit codes, the error line, the
 output-path check, the daemon's control endpoint."""
+import os
 import signal
 import sys
 
@@ -21,6 +22,18 @@ def check_output_path(path, option="--out"):
         check_output_path(path)
     except ValueError as e:
         raise ConfigError(f"{option} {e}") from None
+
+
+def refuse_existing(out, source, force, option=""):
+    """The exit status of refusing to overwrite `out`, or None to go on: it does not
+    exist, --force was given, or it is something the tool refuses itself (a directory,
+    the input file).  Like the daemon, which never overwrites a log, no command
+    replaces an existing output without --force."""
+    if force or not os.path.lexists(out) or os.path.isdir(out):
+        return None
+    if source and os.path.exists(source) and os.path.exists(out) and os.path.samefile(source, out):
+        return None
+    return fail(f"{option + ' ' if option else ''}{out}: exists; not overwritten (--force overwrites it)")
 
 
 def interrupt_on_sigterm():

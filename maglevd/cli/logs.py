@@ -7,18 +7,7 @@ import math
 import os
 import sys
 
-from maglevd.cli.common import EXIT_INTERRUPTED, fail
-
-def refuse_existing(out, source, force):
-    """The exit status of refusing to overwrite `out`, or None to go on: it does not
-    exist, --force was given, or it is something the tool refuses itself (a directory,
-    the input file)."""
-    if force or not os.path.lexists(out) or os.path.isdir(out):
-        return None
-    if os.path.exists(source) and os.path.exists(out) and os.path.samefile(source, out):
-        return None
-    return fail(f"{out}: exists; not overwritten (--force overwrites it)")
-
+from maglevd.cli.common import EXIT_INTERRUPTED, fail, refuse_existing
 
 
 def cmd_replay(args):

@@ -1,9 +1,8 @@
 """`maglevd sim` and `maglevd config`: the simulated stage in lockstep, and the effective configuration."""
 import math
-import os
 import sys
 
-from maglevd.cli.common import EXIT_INTERRUPTED, check_output_path, fail, interrupt_on_sigterm
+from maglevd.cli.common import EXIT_INTERRUPTED, check_output_path, fail, interrupt_on_sigterm, refuse_existing
 from maglevd.config.loader import ConfigError, apply_override, load
 
 
@@ -20,10 +19,11 @@ def cmd_sim(args):
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ConfigError(f"--duration: must be a positive number of seconds, got {args.duration}")
         check_output_path(args.out)
-        if os.path.exists(args.out) and not args.force:
-            raise ConfigError(f"--out {args.out}: already exists; --force overwrites it")
     except ConfigError as e:
         return fail(e)
+    refused = refuse_existing(args.out, None, args.force, "--out")
+    if refused is not None:
+        return refused
     from maglevd.tools.offline_sim import run_sim  # numba import only once the input is known good
     interrupt_on_sigterm()
     result = run_sim(config, args.duration, args.out, progress=not args.quiet)
