@@ -3,7 +3,8 @@
 numba re-checks a cached function against its own file only: a kernel whose
 callee changed in another file keeps the callee's old code, with its old array
 offsets frozen in.  So every cache lives under a directory named by a hash of
-every source file of hal/, sim_plant/ and maglevd/: any edit means a fresh
+every source file of hal/, sim_plant/ and maglevd/ (and by host name: nodes
+sharing a home directory keep separate caches): any edit means a fresh
 directory and a fresh compile, never stale code; the newest few are kept.
 `configure()` runs from each package's __init__, before any kernel is defined.
 
@@ -13,6 +14,7 @@ $XDG_CACHE_HOME/maglevd or ~/.cache/maglevd.
 import hashlib
 import os
 import shutil
+import socket
 import sys
 
 KEEP = 4
@@ -44,13 +46,22 @@ def sources_digest():
     return _state["digest"]
 
 
+def _host():
+    """This machine's name, in the directory name: nodes of a cluster that share a home
+    directory must not write one numba cache at once (numba's cache is not safe for
+    that: maglevd.campaign's workers)."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in socket.gethostname()) or "host"
+
+
 def cache_dir():
-    return os.path.join(base_dir(), "kernels-" + sources_digest())
+    return os.path.join(base_dir(), f"kernels-{sources_digest()}-{_host()}")
 
 
 def _prune(base):
     try:
-        dirs = sorted((os.path.getmtime(os.path.join(base, n)), n) for n in os.listdir(base) if n.startswith("kernels-"))
+        mine = f"-{_host()}"            # another host's caches are its own to prune
+        dirs = sorted((os.path.getmtime(os.path.join(base, n)), n) for n in os.listdir(base)
+                      if n.startswith("kernels-") and n.endswith(mine))
     except OSError:
         return
     for _, n in dirs[:-KEEP]:

@@ -3,10 +3,10 @@ import argparse
 import os
 import sys
 
-from maglevd.cli import card, daemon, logs, sim
+from maglevd.cli import campaign, card, daemon, logs, sim
 from maglevd.cli.common import EXIT_BROKEN_PIPE, EXIT_INTERRUPTED
 
-GROUPS = (sim, daemon, logs, card)
+GROUPS = (sim, daemon, logs, card, campaign)
 
 
 def build_parser():

@@ -58,6 +58,39 @@ def reference(state, config):
     return np.where(np.isnan(state["ref"]), ref0, state["ref"])
 
 
+def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, steady):
+    """Per DOF the transient (settling, overshoot) and the resolution at rest; per coil
+    the control effort (peak and at-rest rms current and voltage, time at the clamp).
+    Plain arrays [n, 5]; `steady` is the slice of samples at rest.  `maglevd report`
+    and the campaign workers (maglevd.campaign.run_one) both compute it here."""
+    out = {"dof": {}, "coils": {}}
+    nan = float("nan")
+    for k, name in enumerate(DOF_NAMES):
+        e = pose[:, k] - ref[:, k]
+        abs_os, pct_os = metrics.overshoot(e)
+        resolution = metrics.rms(e[steady] - np.mean(e[steady]))
+        # a DOF that starts within ten times its noise has no transient to measure
+        excited = abs(e[0]) > 10 * resolution
+        out["dof"][name] = {
+            "initial_error": float(e[0]),
+            "settling_2pct_s": metrics.settling_time(t, e, 0.02) if excited else nan,
+            "settling_5pct_s": metrics.settling_time(t, e, 0.05) if excited else nan,
+            "overshoot": abs_os if excited else nan, "overshoot_pct": pct_os if excited else nan,
+            "resolution_rms": resolution,
+            "steady_mean": float(np.mean(e[steady])),
+        }
+    lsb = ChannelMap.from_config(config["hal"]).dac_lsb_v
+    dac_v = dac_codes * lsb
+    clamp = config["controller"]["current_loop"]["clamp_v"]
+    for c, name in enumerate(COIL_NAMES):
+        out["coils"][name] = {"peak_current_A": float(np.max(np.abs(coil_currents[:, c]))),
+                              "peak_voltage_V": float(np.max(np.abs(dac_v[:, c]))),
+                              "rest_rms_current_A": metrics.rms(coil_currents[steady, c]),
+                              "rest_rms_voltage_V": metrics.rms(dac_v[steady, c]),
+                              "time_at_clamp_s": float(np.sum(np.abs(dac_v[:, c]) >= clamp - lsb) / rate)}
+    return out
+
+
 def analyse(path, truth=False, steady_fraction=0.25):
     """The report as a dict (SI units)."""
     with Log(path) as log:
@@ -81,28 +114,8 @@ def analyse(path, truth=False, steady_fraction=0.25):
            "events": events, "dof": {}, "coils": {}}
     if config["controller"]["type"] == "pid":
         out["partition"] = config["controller"]["partition"]
-    for k, name in enumerate(DOF_NAMES):
-        e = pose_src[name] - ref[:, k]
-        abs_os, pct_os = metrics.overshoot(e)
-        resolution = metrics.rms(e[steady] - np.mean(e[steady]))
-        # a DOF that starts within ten times its noise has no transient to measure
-        excited = abs(e[0]) > 10 * resolution
-        nan = float("nan")
-        out["dof"][name] = {
-            "initial_error": float(e[0]),
-            "settling_2pct_s": metrics.settling_time(t, e, 0.02) if excited else nan,
-            "settling_5pct_s": metrics.settling_time(t, e, 0.05) if excited else nan,
-            "overshoot": abs_os if excited else nan, "overshoot_pct": pct_os if excited else nan,
-            "resolution_rms": resolution,
-            "steady_mean": float(np.mean(e[steady])),
-        }
-    lsb = ChannelMap.from_config(config["hal"]).dac_lsb_v
-    dac_v = sample["dac"] * lsb
-    clamp = config["controller"]["current_loop"]["clamp_v"]
-    for c, name in enumerate(COIL_NAMES):
-        out["coils"][name] = {"peak_current_A": float(np.max(np.abs(sample["i"][:, c]))),
-                              "peak_voltage_V": float(np.max(np.abs(dac_v[:, c]))),
-                              "time_at_clamp_s": float(np.sum(np.abs(dac_v[:, c]) >= clamp - lsb) / rate)}
+    pose = np.column_stack([pose_src[name] for name in DOF_NAMES])
+    out.update(transient_and_effort(t, pose, ref, sample["i"], sample["dac"], config, rate, steady))
     exc = config["controller"]["excitation"]
     # the response from the samples a controller ran in (it generates the excitation)
     window = (t >= exc["start"]) & (t <= exc["start"] + exc["duration"]) & ~np.isnan(state["ref"][:, 0])
@@ -138,9 +151,10 @@ def format_text(rep):
         lines.append(f"{name:7s} {unit:5s} {_fmt(name, d['initial_error'])}  {s2:>8s}  {s5:>8s} "
                      f"{_fmt(name, d['overshoot'])}  {d['overshoot_pct']:6.1f}  {_fmt(name, d['resolution_rms'])}"
                      .replace("   nan", "   n/a"))
-    lines.append("coil   peak A   peak V   at clamp (s)")
+    lines.append("coil   peak A   peak V   at clamp (s)   at rest: rms A   rms V")
     for name, c in rep["coils"].items():
-        lines.append(f"{name:5s} {c['peak_current_A']:7.3f}  {c['peak_voltage_V']:7.3f}  {c['time_at_clamp_s']:8.4f}")
+        lines.append(f"{name:5s} {c['peak_current_A']:7.3f}  {c['peak_voltage_V']:7.3f}  {c['time_at_clamp_s']:8.4f}"
+                     f"       {c['rest_rms_current_A']:14.4f} {c['rest_rms_voltage_V']:7.4f}")
     fr = rep.get("frequency_response")
     if fr:
         bw = fr["bandwidth_3db_hz"]

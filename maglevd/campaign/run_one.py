@@ -1,0 +1,98 @@
+"""One campaign run in the worker: the simulated stage in lockstep (the kernels of
+`maglevd sim`), then its metrics as one flat row (`maglevd report`'s own
+functions: maglevd.tools.report.transient_and_effort).  No MCAP is written."""
+import time
+
+import numpy as np
+
+from hal.backends import make_card
+from hal.stage_names import COIL_NAMES, DOF_NAMES
+from maglevd.controllers.layout import COMMON_STATE
+from maglevd.rt.wiring import make_loop
+from maglevd.safety import faults
+from maglevd.tools.report import transient_and_effort
+
+STEADY_FRACTION = 0.25          # as maglevd report: the last quarter of the run is "at rest"
+S_REF = COMMON_STATE.offset("ref")
+
+
+def simulate(config, duration_s):
+    """(rows, loop) of a lockstep run: every sample row in memory."""
+    rate = config["loop"]["rate_hz"]
+    n = int(round(duration_s * rate))
+    card = make_card(config)
+    card.open()
+    loop = make_loop(config, card)
+    rows = np.zeros((n, loop.layout.width))
+    loop.entry.run_lockstep(card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, 0, rows)
+    return rows, loop
+
+
+def reference_columns(rows, loop, config):
+    """[n, 5] reference per sample: the controller's state where it logs one, else
+    controller.reference (as maglevd.tools.report.reference)."""
+    ref0 = np.array([config["controller"]["reference"][name] for name in DOF_NAMES])
+    ctrl = rows[:, loop.layout.ctrl]
+    if loop.logged:
+        off = loop.logged[0].offset
+        return ctrl[:, off + S_REF:off + S_REF + 5]
+    return np.tile(ref0, (rows.shape[0], 1))
+
+
+def metrics_row(rows, loop, config):
+    """The run's metrics, flattened: '<metric>.<DOF or coil>', fault, fault_sample."""
+    rate = config["loop"]["rate_hz"]
+    t = rows[:, 0]
+    steady = slice(int(len(t) * (1 - STEADY_FRACTION)), len(t))
+    lay = loop.layout
+    out = transient_and_effort(t, rows[:, lay.pose], reference_columns(rows, loop, config), rows[:, lay.i],
+                               rows[:, lay.dac], config, rate, steady)
+    row = {}
+    for group in ("dof", "coils"):
+        for name, values in out[group].items():
+            for metric, v in values.items():
+                row[f"{metric}.{name}"] = float(v)
+    fault = faults.describe(loop.safety[1])
+    row["fault"] = fault["cause"] if fault else "none"
+    row["fault_sample"] = fault["sample"] if fault else -1
+    return row
+
+
+def run_config(config, duration_s):
+    """Simulate and measure; a config the stage cannot be built from is a row with
+    `invalid` set, never an exception."""
+    t0 = time.perf_counter()
+    try:
+        rows, loop = simulate(config, duration_s)
+    except (ValueError, ArithmeticError) as e:
+        return {"invalid": f"the simulated stage: {e}", "wall_s": time.perf_counter() - t0}
+    row = metrics_row(rows, loop, config)
+    row["invalid"] = ""
+    row["samples"] = int(rows.shape[0])
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def metric_columns():
+    """Every metric column a valid row has, in order."""
+    dof = ("initial_error", "settling_2pct_s", "settling_5pct_s", "overshoot", "overshoot_pct", "resolution_rms",
+           "steady_mean")
+    coil = ("peak_current_A", "peak_voltage_V", "rest_rms_current_A", "rest_rms_voltage_V", "time_at_clamp_s")
+    return [f"{m}.{d}" for d in DOF_NAMES for m in dof] + [f"{m}.{c}" for c in COIL_NAMES for m in coil] + \
+        ["fault", "fault_sample"]
+
+
+def metrics_from_log(path):
+    """The same row from a run's MCAP (`maglevd campaign rerun`): `maglevd report`'s
+    analysis of the file, flattened as metrics_row does."""
+    from maglevd.tools.report import analyse
+    rep = analyse(path)
+    row = {}
+    for group in ("dof", "coils"):
+        for name, values in rep[group].items():
+            for metric, v in values.items():
+                row[f"{metric}.{name}"] = float(v)
+    fault = next((e["detail"] for e in rep["events"] if e["kind"] == "fault"), None)
+    row["fault"] = fault["cause"] if fault else "none"
+    row["fault_sample"] = fault["sample"] if fault else -1
+    return row

@@ -1,0 +1,111 @@
+"""A campaign on dask.distributed: batches of runs as tasks, rows stored as they arrive.
+
+By default an embedded LocalCluster (one single-threaded worker process per core;
+nothing to start by hand); `scheduler=ADDRESS` uses a running cluster (`dask
+scheduler` + `dask worker`, dask-jobqueue, Kubernetes).  A worker plugin
+compiles (or loads from the cache) the kernels once per worker before its first
+task.  Each task is a batch of runs, so per-task overhead stays small; tasks of
+a lost worker are retried (`retries`).  The loop's kernels release the GIL, so a
+running task never starves the worker's heartbeat.
+"""
+import os
+import socket
+
+from distributed import Client, LocalCluster, WorkerPlugin, as_completed
+
+
+class WarmUp(WorkerPlugin):
+    """Compile the kernels a campaign needs once per worker, before its first task."""
+    name = "maglevd-warm-up"
+
+    def __init__(self, configs):
+        self.configs = configs                   # one per distinct controller the campaign runs
+
+    def setup(self, worker):
+        from maglevd.campaign.run_one import simulate
+        for config in self.configs:
+            try:
+                simulate(config, 10 / config["loop"]["rate_hz"])
+            except (ValueError, ArithmeticError):
+                pass                              # an invalid sample: its own run reports it
+
+
+def run_batch(batch, duration_s, log_dir, keep, limits):
+    """Run (run_id, seed, params, config) tuples; returns their rows.  keep: 'all',
+    'failing' or ''; failing runs are simulated again into an MCAP (bit-exact)."""
+    from maglevd.campaign.run_one import run_config
+    rows = []
+    host = socket.gethostname()
+    for run_id, seed, params, config in batch:
+        row = run_config(config, duration_s)
+        row.update({"run_id": run_id, "seed": seed, "worker": f"{host}:{os.getpid()}"})
+        row.update({"param:" + k: v for k, v in params.items()})
+        failing = not row["invalid"] and limits and not all(lim.passes(row) for lim in limits)
+        if log_dir and not row["invalid"] and (keep == "all" or (keep == "failing" and failing)):
+            from maglevd.tools.offline_sim import run_sim
+            run_sim(config, duration_s, os.path.join(log_dir, f"run-{run_id}.mcap"), progress=False)
+        rows.append(row)
+    return rows
+
+
+def _warm_configs(runs):
+    seen, out = set(), []
+    for r in runs:
+        if r.config is not None and r.config["controller"]["type"] not in seen:
+            seen.add(r.config["controller"]["type"])
+            out.append(r.config)
+    return out
+
+
+def open_client(scheduler=None, workers=None):
+    """(client, what it is): a running cluster's, or an embedded LocalCluster's."""
+    if scheduler:
+        client = Client(scheduler, timeout=30)
+        return client, f"scheduler {scheduler}"
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+                           silence_logs=40)
+    return Client(cluster), f"embedded LocalCluster, {n} worker process(es)"
+
+
+def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resume=False, retries=2):
+    """Submit every run not stored yet; store rows as batches finish.  on_rows(n_done,
+    n_failed_or_invalid) after each; returns (done, failed, invalid) counts."""
+    done_ids = store.done_ids() if resume else set()
+    todo = [r for r in camp.runs if r.run_id not in done_ids]
+    invalid = [r for r in todo if r.config is None]
+    if invalid:
+        store.write([{"run_id": r.run_id, "seed": r.seed, "invalid": r.invalid,
+                      **{"param:" + k: v for k, v in r.params.items()}} for r in invalid])
+    valid = [r for r in todo if r.config is not None]
+    log_dir = os.path.join(store.dir, "logs") if keep else ""
+    if log_dir:
+        os.makedirs(log_dir, exist_ok=True)
+    client.register_plugin(WarmUp(_warm_configs(valid)))
+    batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
+    futures = [client.submit(run_batch, [(r.run_id, r.seed, r.params, r.config) for r in b], camp.duration_s,
+                             log_dir, keep, camp.limits, retries=retries, pure=False) for b in batches]
+    n_done, n_failed = len(done_ids) + len(invalid), len(invalid)
+    if on_rows:
+        on_rows(n_done, n_failed)
+    try:
+        for fut in as_completed(futures):
+            rows = fut.result()
+            store.write(rows)
+            n_done += len(rows)
+            n_failed += sum(1 for row in rows if row["invalid"] or (camp.limits and not all(
+                lim.passes(row) for lim in camp.limits)))
+            if on_rows:
+                on_rows(n_done, n_failed)
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+    return n_done, n_failed, len(invalid)
+
+
+def dashboard(client):
+    try:
+        return client.dashboard_link
+    except Exception:        # noqa: BLE001  (no dashboard: bokeh not installed, or disabled)
+        return None

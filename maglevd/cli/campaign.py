@@ -1,0 +1,150 @@
+"""`maglevd campaign run | report | rerun`: many simulated runs over a design, on Dask."""
+import json
+import os
+import sys
+
+from maglevd.cli.common import EXIT_INTERRUPTED, fail, refuse_existing
+from maglevd.config.loader import ConfigError
+
+
+class _RunsBar:
+    """runs done/total, failures and ETA on stderr (a terminal), and a line per 10 % otherwise."""
+
+    def __init__(self, total, label):
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        self.total, self.tty, self.last_decile = total, sys.stderr.isatty(), -1
+        self.bar = None
+        if self.tty:
+            self.bar = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(),
+                                TextColumn("{task.fields[failed]} failed"), TextColumn("ETA"), TimeRemainingColumn(),
+                                console=Console(file=sys.stderr))
+            self.task = self.bar.add_task(label, total=total, failed=0)
+            self.bar.start()
+
+    def __call__(self, done, failed):
+        if self.bar:
+            self.bar.update(self.task, completed=done, failed=failed)
+        elif self.total and done * 10 // self.total > self.last_decile:
+            self.last_decile = done * 10 // self.total
+            print(f"maglevd campaign: {done}/{self.total} runs, {failed} failed", file=sys.stderr, flush=True)
+
+    def close(self):
+        if self.bar:
+            self.bar.stop()
+
+
+def cmd_run(args):
+    from maglevd.campaign.spec import load_campaign
+    try:
+        camp = load_campaign(args.spec, args.set or [])
+        if args.batch < 1:
+            raise ConfigError(f"--batch: a positive number of runs per task, got {args.batch}")
+        if args.workers is not None and args.workers < 1:
+            raise ConfigError(f"--workers: a positive number, got {args.workers}")
+        from maglevd.campaign.results import ResultStore
+        store = ResultStore(args.out, camp, resume=args.resume)
+    except (ConfigError, FileExistsError, ValueError, OSError) as e:
+        return fail(e)
+    from maglevd.campaign.runner import dashboard, open_client, run_campaign
+    keep = "all" if args.keep_logs else "failing" if args.keep_failing else ""
+    client, what = open_client(args.scheduler, args.workers)
+    link = dashboard(client)
+    print(f"maglevd campaign: {len(camp.runs)} runs of {camp.duration_s} s on {what}"
+          + (f"; dashboard {link}" if link else ""), file=sys.stderr, flush=True)
+    bar = _RunsBar(len(camp.runs), "campaign")
+    try:
+        done, failed, invalid = run_campaign(camp, store, client, args.batch, keep, bar, args.resume)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"maglevd campaign: interrupted; every finished run is in {args.out} (--resume continues)",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        bar.close()
+        client.close()
+        cluster = getattr(client, "cluster", None)
+        if cluster is not None:
+            cluster.close()
+    print(f"maglevd campaign: {done} runs in {args.out} ({failed} failed a limit or were invalid, "
+          f"{invalid} invalid)", file=sys.stderr)
+    return 0
+
+
+def cmd_report(args):
+    from maglevd.campaign.analysis import analyse, format_text
+    from maglevd.campaign.results import ResultStore
+    try:
+        store = ResultStore(args.dir)
+    except (OSError, ValueError) as e:
+        return fail(f"{args.dir}: not a campaign directory ({e})")
+    rep = analyse(store.rows(), store.meta)
+    if args.json:
+        from maglevd.tools.report import report_json
+        print(report_json(rep))
+    else:
+        print(format_text(rep))
+    return 0
+
+
+def cmd_rerun(args):
+    """One run again, bit-exactly, into an MCAP; prints its metrics beside the stored row."""
+    from maglevd.campaign.results import ResultStore
+    from maglevd.campaign.spec import load_campaign
+    try:
+        store = ResultStore(args.dir)
+        camp = load_campaign(os.path.join(args.dir, "campaign.yaml"), store.meta.get("overrides", []),
+                             relative_to=store.meta.get("spec_dir"))
+    except (ConfigError, OSError, ValueError) as e:
+        return fail(e)
+    runs = {r.run_id: r for r in camp.runs}
+    if args.run_id not in runs:
+        return fail(f"run {args.run_id}: the campaign has runs 0..{len(camp.runs) - 1}")
+    run = runs[args.run_id]
+    if run.config is None:
+        return fail(f"run {args.run_id} is invalid: {run.invalid}")
+    refused = refuse_existing(args.out, None, args.force, "--out")
+    if refused is not None:
+        return refused
+    from maglevd.campaign.run_one import metrics_from_log
+    from maglevd.tools.offline_sim import run_sim
+    run_sim(run.config, camp.duration_s, args.out, progress=False)
+    row = metrics_from_log(args.out)
+    stored = next((r for r in store.rows() if r["run_id"] == args.run_id), None)
+    same = stored is not None and all(_same(stored.get(k), v) for k, v in row.items())
+    print(json.dumps({"run_id": args.run_id, "out": args.out, "matches_stored_row": same,
+                      "params": run.params, "seed": run.seed}, indent=2))
+    return 0 if same or stored is None else 1
+
+
+def _same(a, b):
+    if isinstance(a, float) and isinstance(b, float) and a != a and b != b:
+        return True
+    return a == b
+
+
+def register(sub):
+    p = sub.add_parser("campaign", help="many simulated runs over a design of config keys, on Dask")
+    c = p.add_subparsers(dest="campaign_command", required=True)
+    q = c.add_parser("run", help="run a campaign spec (README, \"Campaigns\")")
+    q.add_argument("spec", help="campaign spec (YAML)")
+    q.add_argument("--out", required=True, help="results directory (Parquet)")
+    q.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key of the base config")
+    q.add_argument("--scheduler", help="a running Dask scheduler's address (default: an embedded LocalCluster)")
+    q.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: the cores)")
+    q.add_argument("--batch", type=int, default=8, help="runs per task (default 8)")
+    q.add_argument("--resume", action="store_true", help="continue a campaign in --out, skipping finished runs")
+    q.add_argument("--keep-logs", action="store_true", help="an MCAP of every run in OUT/logs")
+    q.add_argument("--keep-failing", action="store_true", help="an MCAP of every run that fails a limit")
+    q.set_defaults(func=cmd_run)
+    q = c.add_parser("report", help="yield, worst cases and sensitivity of a campaign's results")
+    q.add_argument("dir")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_report)
+    q = c.add_parser("rerun", help="re-run one run bit-exactly into an MCAP and compare its metrics")
+    q.add_argument("dir")
+    q.add_argument("run_id", type=int)
+    q.add_argument("--out", required=True, help="output MCAP")
+    q.add_argument("--force", action="store_true", help="overwrite --out")
+    q.set_defaults(func=cmd_rerun)
+
