@@ -62,10 +62,14 @@ def open_client(scheduler=None, workers=None):
     if scheduler:
         client = Client(scheduler, timeout=30)
         return client, f"scheduler {scheduler}"
+    import importlib.util
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
-                           silence_logs=40)
-    return Client(cluster), f"embedded LocalCluster, {n} worker process(es)"
+    has_dashboard = importlib.util.find_spec("bokeh") is not None       # the dashboard needs bokeh
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, silence_logs=40,
+                           dashboard_address="127.0.0.1:0" if has_dashboard else None)
+    client = Client(cluster)
+    client.has_dashboard = has_dashboard
+    return client, f"embedded LocalCluster, {n} worker process(es)"
 
 
 def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resume=False, retries=2):
@@ -105,7 +109,11 @@ def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resum
 
 
 def dashboard(client):
+    """The Dask dashboard's address, or None (bokeh not installed, or a remote
+    scheduler's that may have none)."""
+    if not getattr(client, "has_dashboard", True):
+        return None
     try:
         return client.dashboard_link
-    except Exception:        # noqa: BLE001  (no dashboard: bokeh not installed, or disabled)
+    except (AttributeError, KeyError, ValueError):
         return None

@@ -1,0 +1,218 @@
+"""Campaigns: the spec's expansion, limits and yield, and real campaigns on Dask (an
+embedded LocalCluster, and a `dask scheduler` + `dask worker` started here)."""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from maglevd.campaign.limits import parse_limits, yield_interval
+from maglevd.campaign.results import ResultStore
+from maglevd.campaign.spec import load_campaign, run_seed
+from maglevd.config.loader import ConfigError
+from tests.conftest import REPO, maglevd
+
+DEFAULT = os.path.join(REPO, "configs", "default.yaml")
+
+
+def write_spec(tmp_path, design, spec=(), duration=0.05, name="spec.yaml", **extra):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({"base": DEFAULT, "set": ["plant.initial.X=5.0e-4", "loop.rate_hz=10000"],
+                                    "duration_s": duration, "seed": 11, "design": design, "spec": list(spec),
+                                    **extra}))
+    return str(path)
+
+
+# -- the spec ---------------------------------------------------------------------------
+def test_grid_crossed_with_random_and_seeds(tmp_path):
+    camp = load_campaign(write_spec(tmp_path, {
+        "grid": {"controller.type": ["pid", "adaptive"]},
+        "random": {"n": 8, "sampler": "sobol", "keys": {"plant.magnet_br": {"relative": 0.1},
+                                                        "plant.sensor_offsets[2]": {"normal": [0.0, 1e-6]}}},
+        "seeds": 3}))
+    assert len(camp.runs) == 2 * 8 * 3
+    assert camp.keys == ["controller.type", "plant.magnet_br", "plant.sensor_offsets[2]"]
+    assert [r.run_id for r in camp.runs] == list(range(48))
+    assert {r.params["controller.type"] for r in camp.runs[:24]} == {"pid"}
+    for r in camp.runs:
+        assert 0.9 <= r.params["plant.magnet_br"] <= 1.1
+        assert r.config["plant"]["magnet_br"] == r.params["plant.magnet_br"]
+        assert r.config["plant"]["sensor_offsets"][2] == r.params["plant.sensor_offsets[2]"]
+        assert r.config["sim"]["seed"] == r.seed == run_seed(11, r.run_id, r.run_id % 3)
+    assert len({r.seed for r in camp.runs}) == 48
+    again = load_campaign(write_spec(tmp_path, {"grid": {"controller.type": ["pid", "adaptive"]}, "random": {
+        "n": 8, "sampler": "sobol", "keys": {"plant.magnet_br": {"relative": 0.1},
+                                             "plant.sensor_offsets[2]": {"normal": [0.0, 1e-6]}}}, "seeds": 3},
+        name="again.yaml"))
+    assert [r.params for r in again.runs] == [r.params for r in camp.runs]        # deterministic
+
+
+def test_one_at_a_time_is_nominal_then_minus_and_plus_delta(tmp_path):
+    camp = load_campaign(write_spec(tmp_path, {"one_at_a_time": {"plant.magnet_br": {"relative": 0.1},
+                                                                 "plant.payload_mass": {"delta": 0.05}}}),
+                         ["plant.payload_mass=0.1"])
+    points = [v for r in camp.runs for v in (r.params["plant.magnet_br"], r.params["plant.payload_mass"])]
+    assert points == pytest.approx([1.0, 0.1, 0.9, 0.1, 1.1, 0.1, 1.0, 0.05, 1.0, 0.15])
+    # from the default payload 0 kg, -0.05 kg is below the schema's bound: one at a time is
+    # strict (a design point you chose), so the spec is refused
+    with pytest.raises(ConfigError, match="plant.payload_mass"):
+        load_campaign(write_spec(tmp_path, {"one_at_a_time": {"plant.payload_mass": {"delta": 0.05}}}, name="x.yaml"))
+
+
+def test_a_random_sample_out_of_bounds_is_an_invalid_run_not_an_error(tmp_path):
+    camp = load_campaign(write_spec(tmp_path, {"random": {"n": 40, "sampler": "monte_carlo", "keys": {
+        "plant.payload_mass": {"normal": [0.0, 0.1]}}}}))
+    invalid = [r for r in camp.runs if r.config is None]
+    assert invalid and len(invalid) < 40
+    assert all(r.params["plant.payload_mass"] < 0 and "plant.payload_mass" in r.invalid for r in invalid)
+
+
+@pytest.mark.parametrize("design, message", [
+    ({"grid": {"plant.no_such_key": [1, 2]}}, "plant.no_such_key"),
+    ({"grid": {"plant.payload_mass": [0.1, -1.0]}}, "plant.payload_mass"),
+    ({"random": {"n": 3, "keys": {"plant.coil_resistance": {"relative": 0.2}}}},
+     "plant.coil_resistance: relative needs a numeric nominal value, the base has None (derived from other keys"),
+    ({"random": {"n": 3, "sampler": "halton", "keys": {"plant.magnet_br": {"relative": 0.2}}}},
+     "design.random.sampler: one of ['lhs', 'sobol', 'monte_carlo']"),
+    ({"random": {"n": 3, "keys": {"plant.magnet_br": {"triangular": 0.2}}}}, "unknown distribution 'triangular'"),
+])
+def test_a_bad_spec_exits_2_naming_the_key(tmp_path, design, message):
+    r = maglevd("campaign", "run", write_spec(tmp_path, design), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "out" / "results").exists() or not os.listdir(tmp_path / "out" / "results")
+
+
+def test_limits_and_the_clopper_pearson_interval():
+    lims = parse_limits(["settling_5pct_s.X <= 0.05", "fault == none", "overshoot_pct.Z < 10"])
+    row = {"settling_5pct_s.X": 0.04, "fault": "none", "overshoot_pct.Z": float("nan")}
+    assert [lim.passes(row) for lim in lims] == [True, True, False]        # NaN fails a numeric limit
+    assert lims[0].violation(row) == pytest.approx(-0.01)
+    y, lo, hi = yield_interval(0, 10)
+    assert (y, lo) == (0.0, 0.0) and hi == pytest.approx(0.30850, abs=1e-4)     # the exact binomial bound
+    y, lo, hi = yield_interval(95, 100)
+    assert lo == pytest.approx(0.88716, abs=1e-4) and hi == pytest.approx(0.98357, abs=1e-4)
+    with pytest.raises(ConfigError, match="expected 'metric op value'"):
+        parse_limits(["settling within 5 %"])
+
+
+# -- campaigns on Dask ------------------------------------------------------------------
+SMALL = {"grid": {"controller.type": ["pid", "adaptive"]},
+         "random": {"n": 3, "sampler": "lhs", "keys": {"plant.magnet_br": {"relative": 0.05},
+                                                      "plant.payload_mass": {"uniform": [0.0, 0.1]}}}}
+LIMITS = ["fault == none", "settling_5pct_s.X <= 0.04", "resolution_rms.X <= 5.0e-6"]
+
+
+def test_a_campaign_on_the_embedded_cluster_and_rerun_bit_exact(tmp_path):
+    spec = write_spec(tmp_path, SMALL, LIMITS)
+    out = tmp_path / "out"
+    r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "2", "--batch", "2", timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "embedded LocalCluster, 2 worker process(es)" in r.stderr
+    store = ResultStore(str(out))
+    rows = store.rows()
+    assert [row["run_id"] for row in rows] == list(range(6))
+    assert all(not row["invalid"] and row["samples"] == 500 for row in rows)
+    assert {row["param:controller.type"] for row in rows} == {"pid", "adaptive"}
+    assert len({row["worker"] for row in rows}) >= 1
+    assert store.meta["git_revision"] and store.meta["versions"]["dask"] != "not installed"
+    import pyarrow.parquet as pq
+    part = next(p for p in (out / "results").iterdir() if p.suffix == ".parquet")
+    assert json.loads(pq.read_schema(part).metadata[b"maglevd.campaign"])["limits"] == LIMITS
+    r = maglevd("campaign", "report", str(out))
+    assert r.returncode == 0 and "6 of 6 runs finished, 0 invalid" in r.stdout and "Clopper-Pearson" in r.stdout
+    rep = json.loads(maglevd("campaign", "report", str(out), "--json").stdout)
+    assert [lim["limit"] for lim in rep["limits"]] == LIMITS
+    # any row again, bit-exactly, as `maglevd sim` + `maglevd report` compute it
+    r = maglevd("campaign", "rerun", str(out), "4", "--out", str(tmp_path / "run4.mcap"))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert json.loads(r.stdout)["matches_stored_row"] is True
+    rep = json.loads(maglevd("report", str(tmp_path / "run4.mcap"), "--json").stdout)
+    assert rep["dof"]["X"]["settling_5pct_s"] == rows[4]["settling_5pct_s.X"]
+    assert rep["coils"]["I1"]["rest_rms_voltage_V"] == rows[4]["rest_rms_voltage_V.I1"]
+
+
+def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_path):
+    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12, 0.14]}},
+                      duration=0.3)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=REPO)
+    p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),
+                          "--workers", "1", "--batch", "1"], env=env, cwd=REPO, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        parts = [n for n in os.listdir(out / "results")] if (out / "results").exists() else []
+        if len([n for n in parts if n.endswith(".parquet") and not n.startswith(".")]) >= 2:
+            break
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 130, err
+    done_before = ResultStore(str(out)).done_ids()
+    assert 2 <= len(done_before) < 8, err
+    r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "1")
+    assert r.returncode == 2 and "--resume continues it" in r.stderr
+    r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "1", "--resume", timeout=600)
+    assert r.returncode == 0, r.stderr
+    rows = ResultStore(str(out)).rows()
+    assert [row["run_id"] for row in rows] == list(range(8))                 # each run exactly once
+
+
+def _port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real `dask scheduler` and two `dask worker` processes on 127.0.0.1."""
+    port = _port()
+    env = dict(os.environ, PYTHONPATH=REPO)
+    dask = os.path.join(os.path.dirname(sys.executable), "dask")
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              env=env, cwd=str(tmp_path), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    address = f"tcp://127.0.0.1:{port}"
+    workers = []
+    for _ in range(2):
+        w = subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-nanny",
+                              "--no-dashboard", "--host", "127.0.0.1"], env=env, cwd=str(tmp_path),
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        procs.append(w)
+        workers.append(w)
+    from distributed import Client
+    with Client(address, timeout=60) as c:
+        c.wait_for_workers(2, timeout=120)
+    yield address, workers
+    for proc in procs:
+        proc.kill()
+        proc.wait()
+
+
+def test_a_campaign_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_cluster):
+    address, workers = dask_cluster
+    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1]},
+                                 "seeds": 2}, duration=0.2)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=REPO)
+    p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),
+                          "--scheduler", address, "--batch", "1"], env=env, cwd=REPO, stderr=subprocess.PIPE,
+                         text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (
+            (out / "results").exists() and any(n.endswith(".parquet") for n in os.listdir(out / "results"))):
+        time.sleep(0.1)
+    finished = ResultStore(str(out)).done_ids()
+    workers[0].kill()                                  # mid-campaign: its running task is retried elsewhere
+    err = p.communicate(timeout=600)[1]
+    assert p.returncode == 0, err
+    assert f"scheduler {address}" in err
+    rows = ResultStore(str(out)).rows()
+    assert [row["run_id"] for row in rows] == list(range(12))
+    assert finished <= {row["run_id"] for row in rows}
