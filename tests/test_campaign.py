@@ -216,3 +216,28 @@ def test_a_campaign_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_
     rows = ResultStore(str(out)).rows()
     assert [row["run_id"] for row in rows] == list(range(12))
     assert finished <= {row["run_id"] for row in rows}
+
+
+def test_plots_for_each_kind_of_design(tmp_path):
+    """A tornado chart from a one-at-a-time campaign, a heat map from a 2-D grid, the
+    scatter row from a random one (stored rows written here, the real plotting code)."""
+    from maglevd.campaign.plot import design_kind, plot_campaign
+    from maglevd.campaign.spec import load_campaign
+    for name, design in (("oat", {"one_at_a_time": {"plant.magnet_br": {"relative": 0.1},
+                                                    "plant.sensor_noise": {"relative": 0.5}}}),
+                         ("grid", {"grid": {"plant.magnet_br": [0.9, 1.0, 1.1], "plant.payload_mass": [0.0, 0.1]}}),
+                         ("random", {"grid": {"controller.type": ["pid", "adaptive"]},
+                                     "random": {"n": 6, "keys": {"plant.magnet_br": {"relative": 0.1}}}})):
+        spec = write_spec(tmp_path, design, ["settling_5pct_s.X <= 0.05"], name=f"{name}.yaml")
+        camp = load_campaign(spec)
+        store = ResultStore(str(tmp_path / name), camp)
+        store.write([{"run_id": r.run_id, "seed": r.seed, "invalid": "", "settling_5pct_s.X": 0.03 + 0.01 * i,
+                      **{"param:" + k: v for k, v in r.params.items()}} for i, r in enumerate(camp.runs)])
+        out = tmp_path / f"{name}.png"
+        plot_campaign(store.rows(), store.meta, camp.text, str(out))
+        assert out.stat().st_size > 5000 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert design_kind(camp.text)[0] == {"oat": "one_at_a_time", "grid": "grid", "random": "random"}[name]
+    r = maglevd("campaign", "plot", str(tmp_path / "oat"), "-o", str(tmp_path / "oat.png"))
+    assert r.returncode == 2 and "exists; not overwritten" in r.stderr
+    r = maglevd("campaign", "plot", str(tmp_path / "oat"), "-o", str(tmp_path / "t.png"), "--metric", "nope")
+    assert r.returncode == 2 and "no valid run has the metric 'nope'" in r.stderr

@@ -6,4 +6,5 @@
     runner.py    the runs as batched tasks on dask.distributed
     results.py   the Parquet dataset the rows go to as they arrive
     analysis.py  yield, worst cases and sensitivity of a finished campaign
+    plot.py      tornado chart, metric vs parameters, heat map
 """

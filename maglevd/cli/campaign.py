@@ -87,6 +87,25 @@ def cmd_report(args):
     return 0
 
 
+def cmd_plot(args):
+    from maglevd.campaign.plot import plot_campaign
+    from maglevd.campaign.results import ResultStore
+    try:
+        store = ResultStore(args.dir)
+        with open(os.path.join(args.dir, "campaign.yaml")) as f:
+            spec_text = f.read()
+    except (OSError, ValueError) as e:
+        return fail(f"{args.dir}: not a campaign directory ({e})")
+    refused = refuse_existing(args.output, None, args.force, "-o")
+    if refused is not None:
+        return refused
+    try:
+        print(f"maglevd campaign plot: {plot_campaign(store.rows(), store.meta, spec_text, args.output, args.metric)}")
+    except ValueError as e:
+        return fail(e)
+    return 0
+
+
 def cmd_rerun(args):
     """One run again, bit-exactly, into an MCAP; prints its metrics beside the stored row."""
     from maglevd.campaign.results import ResultStore
@@ -141,6 +160,12 @@ def register(sub):
     q.add_argument("dir")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_report)
+    q = c.add_parser("plot", help="tornado chart (one at a time), metric vs parameters (random), heat map (2-D grid)")
+    q.add_argument("dir")
+    q.add_argument("-o", "--output", required=True, help="PNG file")
+    q.add_argument("--metric", help="result column to plot (default: the first numeric limit's)")
+    q.add_argument("--force", action="store_true", help="overwrite -o")
+    q.set_defaults(func=cmd_plot)
     q = c.add_parser("rerun", help="re-run one run bit-exactly into an MCAP and compare its metrics")
     q.add_argument("dir")
     q.add_argument("run_id", type=int)
