@@ -241,3 +241,19 @@ def test_plots_for_each_kind_of_design(tmp_path):
     assert r.returncode == 2 and "exists; not overwritten" in r.stderr
     r = maglevd("campaign", "plot", str(tmp_path / "oat"), "-o", str(tmp_path / "t.png"), "--metric", "nope")
     assert r.returncode == 2 and "no valid run has the metric 'nope'" in r.stderr
+
+
+def test_worst_case_search_corners_then_optuna(tmp_path):
+    spec = write_spec(tmp_path, {"random": {"n": 4, "keys": {"plant.magnet_br": {"relative": 0.1},
+                                                             "plant.payload_mass": {"uniform": [0.0, 0.2]}}}},
+                      ["fault == none", "settling_5pct_s.X <= 0.02"])
+    r = maglevd("campaign", "worst", spec, "--trials", "2", "--workers", "1", "--json", timeout=600)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["evaluated"] == 4 + 2                          # 2^2 corners, then the trials
+    assert 0.9 - 1e-9 <= out["params"]["plant.magnet_br"] <= 1.1 + 1e-9
+    assert 0.0 <= out["params"]["plant.payload_mass"] <= 0.2
+    assert set(out["metrics"]) == {"fault", "settling_5pct_s.X"}
+    r = maglevd("campaign", "worst", write_spec(tmp_path, {"grid": {"plant.magnet_br": [1.0]}}, ["fault == none"],
+                                                name="g.yaml"))
+    assert r.returncode == 2 and "no design.random keys to search over" in r.stderr

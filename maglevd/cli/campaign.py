@@ -106,6 +106,57 @@ def cmd_plot(args):
     return 0
 
 
+def cmd_worst(args):
+    import yaml
+    from maglevd.campaign.spec import load_campaign
+    try:
+        if os.path.isdir(args.source):
+            from maglevd.campaign.results import ResultStore
+            meta = ResultStore(args.source).meta
+            path = os.path.join(args.source, "campaign.yaml")
+            camp = load_campaign(path, meta.get("overrides", []), relative_to=meta.get("spec_dir"))
+        else:
+            path = args.source
+            camp = load_campaign(path, args.set or [])
+        if not camp.limits:
+            raise ConfigError(f"{path}: campaign worst needs spec: limits to violate")
+        design = (yaml.safe_load(camp.text) or {}).get("design") or {}
+        from maglevd.campaign.worst import box
+        box(design, camp.base)
+        if args.trials < 0:
+            raise ConfigError(f"--trials: a number >= 0, got {args.trials}")
+    except (ConfigError, OSError, ValueError) as e:
+        return fail(e)
+    from maglevd.campaign.runner import open_client
+    from maglevd.campaign.worst import search, violation
+    client, what = open_client(args.scheduler, args.workers)
+    print(f"maglevd campaign worst: corners, then {args.trials} Optuna trials on {what}", file=sys.stderr, flush=True)
+    try:
+        worst, evaluated = search(camp, design, client, args.trials, args.batch or len(client.nthreads()) or 1)
+    finally:
+        client.close()
+        cluster = getattr(client, "cluster", None)
+        if cluster is not None:
+            cluster.close()
+    if worst is None:
+        return fail("no valid run was found in the box")
+    params = {k.removeprefix("param:"): v for k, v in worst.items() if k.startswith("param:")}
+    out = {"evaluated": len(evaluated), "worst_violation": violation(worst, camp.limits), "params": params,
+           "seed": worst["seed"], "failed": [lim.text for lim in camp.limits if not lim.passes(worst)],
+           "metrics": {lim.metric: worst.get(lim.metric) for lim in camp.limits}}
+    if args.json:
+        from maglevd.tools.report import report_json
+        print(report_json(out))
+    else:
+        print(f"worst of {out['evaluated']} runs: violation {out['worst_violation']:.3g} (relative to the limit)")
+        for k, v in params.items():
+            print(f"  {k} = {v}")
+        print(f"  sim.seed = {out['seed']}")
+        for lim in camp.limits:
+            print(f"  {'FAIL' if not lim.passes(worst) else 'ok  '} {lim.text}   ({lim.metric} = {worst.get(lim.metric)})")
+    return 0
+
+
 def cmd_rerun(args):
     """One run again, bit-exactly, into an MCAP; prints its metrics beside the stored row."""
     from maglevd.campaign.results import ResultStore
@@ -166,6 +217,15 @@ def register(sub):
     q.add_argument("--metric", help="result column to plot (default: the first numeric limit's)")
     q.add_argument("--force", action="store_true", help="overwrite -o")
     q.set_defaults(func=cmd_plot)
+    q = c.add_parser("worst", help="worst-case search: the box's corners, then Optuna, on the same cluster")
+    q.add_argument("source", help="a campaign spec, or a campaign's results directory")
+    q.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key of the base config")
+    q.add_argument("--trials", type=int, default=32, help="Optuna trials after the corners (default 32)")
+    q.add_argument("--batch", type=int, help="trials per round (default: the workers)")
+    q.add_argument("--scheduler", help="a running Dask scheduler's address (default: an embedded LocalCluster)")
+    q.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: the cores)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_worst)
     q = c.add_parser("rerun", help="re-run one run bit-exactly into an MCAP and compare its metrics")
     q.add_argument("dir")
     q.add_argument("run_id", type=int)
