@@ -257,3 +257,14 @@ def test_worst_case_search_corners_then_optuna(tmp_path):
     r = maglevd("campaign", "worst", write_spec(tmp_path, {"grid": {"plant.magnet_br": [1.0]}}, ["fault == none"],
                                                 name="g.yaml"))
     assert r.returncode == 2 and "no design.random keys to search over" in r.stderr
+
+
+def test_prcc_separates_a_strong_parameter_from_a_weak_one():
+    """y depends strongly on a, weakly on b, not on c: the ranking says so."""
+    import numpy as np
+    from maglevd.campaign.analysis import _prcc
+    rng = np.random.default_rng(1)
+    a, b, c = rng.random(200), rng.random(200), rng.random(200)
+    y = 5 * a + 0.5 * b + 0.05 * rng.standard_normal(200)
+    p = _prcc([list(a), list(b), list(c)], list(y))
+    assert p[0] > 0.95 and 0.3 < p[1] < 0.95 and abs(p[2]) < 0.2
