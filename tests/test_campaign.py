@@ -268,3 +268,32 @@ def test_prcc_separates_a_strong_parameter_from_a_weak_one():
     y = 5 * a + 0.5 * b + 0.05 * rng.standard_normal(200)
     p = _prcc([list(a), list(b), list(c)], list(y))
     assert p[0] > 0.95 and 0.3 < p[1] < 0.95 and abs(p[2]) < 0.2
+
+
+def test_saltelli_design_and_sobol_indices(tmp_path):
+    """The saltelli sampler's n (d + 2) runs, and indices that find a known function's
+    structure (metric = 4 x0 + x1: S_x0 = 16/17, S_x1 = 1/17, S_x2 = 0)."""
+    from maglevd.campaign.analysis import analyse
+    spec = write_spec(tmp_path, {"random": {"n": 128, "sampler": "saltelli", "keys": {
+        "plant.magnet_br": {"uniform": [0.9, 1.1]}, "plant.payload_mass": {"uniform": [0.0, 0.2]},
+        "plant.sensor_noise": {"uniform": [4e-7, 6e-7]}}}}, ["settling_5pct_s.X <= 1"])
+    camp = load_campaign(spec)
+    assert len(camp.runs) == 128 * 5
+    assert [r.tags["design:matrix"] for r in camp.runs[::128]] == ["A", "B", "AB", "AB", "AB"]
+    store = ResultStore(str(tmp_path / "s"), camp)
+    rows = []
+    for r in camp.runs:
+        x0 = (r.params["plant.magnet_br"] - 0.9) / 0.2
+        x1 = r.params["plant.payload_mass"] / 0.2
+        rows.append({"run_id": r.run_id, "seed": r.seed, "invalid": "", "settling_5pct_s.X": 4 * x0 + x1, **r.tags,
+                     **{"param:" + k: v for k, v in r.params.items()}})
+    store.write(rows)
+    rep = analyse(store.rows(), store.meta)
+    (entry,) = rep["sobol"]
+    first = {i["param"]: i["first"] for i in entry["indices"]}
+    assert first["plant.magnet_br"] == pytest.approx(16 / 17, abs=0.03)
+    assert first["plant.payload_mass"] == pytest.approx(1 / 17, abs=0.02)
+    assert abs(first["plant.sensor_noise"]) < 0.01
+    with pytest.raises(ConfigError, match="saltelli sampler needs one seed per point"):
+        load_campaign(write_spec(tmp_path, {"random": {"n": 4, "sampler": "saltelli", "keys": {
+            "plant.magnet_br": {"relative": 0.1}}}, "seeds": 2}, name="bad.yaml"))

@@ -43,6 +43,51 @@ def analyse(rows, meta):
                 out["sensitivity"].append({"metric": lim.metric, "param": key, "spearman": rho,
                                            "prcc": partial.get(numeric.index(key)) if key in numeric else None})
     out["sensitivity"].sort(key=lambda s: -abs(s["spearman"]))
+    if meta.get("saltelli"):
+        out["sobol"] = sobol(rows, meta["saltelli"], [lim.metric for lim in limits if not isinstance(lim.value, str)])
+    return out
+
+
+def sobol(rows, design, metrics):
+    """First-order and total Sobol' indices with 95 % bootstrap intervals, per grid point
+    and metric, from a saltelli design's A, B and AB runs (scipy.stats.sobol_indices);
+    a group with an invalid run or a NaN metric is reported as such."""
+    import warnings
+    from scipy.stats import sobol_indices
+    n, keys, grid = design["n"], design["keys"], design["grid"]
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get("param:" + k) for k in grid), []).append(r)
+    out = []
+    for g, members in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        where = dict(zip(grid, g))
+        for metric in metrics:
+            entry = {"grid": where, "metric": metric}
+            cell = {(r.get("design:matrix"), r.get("design:column"), r.get("design:row")): r.get(metric)
+                    for r in members if not r.get("invalid")}
+            try:
+                f_a = np.array([cell[("A", -1, j)] for j in range(n)], dtype=float)
+                f_b = np.array([cell[("B", -1, j)] for j in range(n)], dtype=float)
+                f_ab = np.array([[cell[("AB", i, j)] for j in range(n)] for i in range(len(keys))], dtype=float)
+            except KeyError:
+                entry["error"] = "runs missing or invalid: no indices"
+                out.append(entry)
+                continue
+            if not (np.all(np.isfinite(f_a)) and np.all(np.isfinite(f_b)) and np.all(np.isfinite(f_ab))):
+                entry["error"] = f"{metric} is NaN in some runs: no indices"
+                out.append(entry)
+                continue
+            res = sobol_indices(func={"f_A": f_a[None, :], "f_B": f_b[None, :], "f_AB": f_ab[:, None, :]}, n=n)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                boot = res.bootstrap(confidence_level=0.95, n_resamples=200)
+            entry["indices"] = [{"param": k, "first": float(res.first_order[i]), "total": float(res.total_order[i]),
+                                 "first_ci": [float(boot.first_order.confidence_interval.low[i]),
+                                              float(boot.first_order.confidence_interval.high[i])],
+                                 "total_ci": [float(boot.total_order.confidence_interval.low[i]),
+                                              float(boot.total_order.confidence_interval.high[i])]}
+                                for i, k in enumerate(keys)]
+            out.append(entry)
     return out
 
 
@@ -109,6 +154,13 @@ def format_text(rep):
         for s in rep["sensitivity"][:12]:
             prcc = "" if s.get("prcc") is None else f"{s['prcc']:+.3f}"
             lines.append(f"  {s['param']:28s} -> {s['metric']:28s} {s['spearman']:+.3f}   {prcc}")
+    for s in rep.get("sobol", []):
+        where = ", ".join(f"{k}={v}" for k, v in s["grid"].items())
+        lines.append(f"Sobol' indices of {s['metric']}{' (' + where + ')' if where else ''}:"
+                     + (f" {s['error']}" if "error" in s else "   first [95 %]          total [95 %]"))
+        for i in s.get("indices", []):
+            lines.append(f"  {i['param']:28s} {i['first']:6.3f} [{i['first_ci'][0]:.2f}, {i['first_ci'][1]:.2f}]   "
+                         f"{i['total']:6.3f} [{i['total_ci'][0]:.2f}, {i['total_ci'][1]:.2f}]")
     return "\n".join(lines)
 
 

@@ -57,7 +57,7 @@ class ResultStore:
             raise FileExistsError(f"{directory}: has results already; --resume continues it, or choose another --out")
         meta = {"spec": campaign.source, "keys": campaign.keys, "duration_s": campaign.duration_s,
                 "seed": campaign.seed, "runs": len(campaign.runs), "limits": [lim.text for lim in campaign.limits],
-                "spec_dir": campaign.spec_dir, "overrides": campaign.overrides,
+                "spec_dir": campaign.spec_dir, "overrides": campaign.overrides, "saltelli": campaign.saltelli,
                 "versions": versions(), "git_revision": git_revision()}
         if resume and os.path.exists(os.path.join(directory, "campaign.json")):
             with open(os.path.join(directory, "campaign.yaml")) as f:
@@ -117,9 +117,9 @@ def _param_types(campaign):
 def _type_of(key, values, param_types):
     if key in param_types:
         return param_types[key]
-    if key in ("run_id", "seed", "fault_sample", "samples"):
+    if key in ("run_id", "seed", "fault_sample", "samples", "design:column", "design:row"):
         return pa.int64()
-    if key in ("fault", "invalid", "worker"):
+    if key in ("fault", "invalid", "worker", "design:matrix"):
         return pa.string()
     return pa.float64()
 

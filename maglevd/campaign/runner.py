@@ -78,8 +78,9 @@ def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resum
     done_ids = store.done_ids() if resume else set()
     todo = [r for r in camp.runs if r.run_id not in done_ids]
     invalid = [r for r in todo if r.config is None]
+    tags = {r.run_id: r.tags for r in camp.runs}
     if invalid:
-        store.write([{"run_id": r.run_id, "seed": r.seed, "invalid": r.invalid,
+        store.write([{"run_id": r.run_id, "seed": r.seed, "invalid": r.invalid, **r.tags,
                       **{"param:" + k: v for k, v in r.params.items()}} for r in invalid])
     valid = [r for r in todo if r.config is not None]
     log_dir = os.path.join(store.dir, "logs") if keep else ""
@@ -95,6 +96,8 @@ def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resum
     try:
         for fut in as_completed(futures):
             rows = fut.result()
+            for row in rows:
+                row.update(tags[row["run_id"]])
             store.write(rows)
             n_done += len(rows)
             n_failed += sum(1 for row in rows if row["invalid"] or (camp.limits and not all(

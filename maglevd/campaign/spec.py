@@ -9,7 +9,8 @@
         controller.type: [pid, adaptive]
       random:                           # or one_at_a_time:, crossed with the grid
         n: 200
-        sampler: lhs                    # lhs | sobol | monte_carlo (scipy.stats.qmc)
+        sampler: lhs                    # lhs | sobol | monte_carlo (scipy.stats.qmc) | saltelli:
+                                        # n (d + 2) runs (Saltelli's A, B, AB), for Sobol' indices
         keys:
           plant.payload_mass: {uniform: [0.0, 0.5]}
           plant.magnet_br: {relative: 0.10}           # nominal +-10 %, uniform
@@ -36,7 +37,7 @@ import yaml
 
 from maglevd.config.loader import ConfigError, apply_override, load
 
-SAMPLERS = ("lhs", "sobol", "monte_carlo")
+SAMPLERS = ("lhs", "sobol", "monte_carlo", "saltelli")
 TOP_KEYS = {"base", "set", "duration_s", "seed", "design", "spec", "keep_logs"}
 DESIGN_KEYS = {"grid", "random", "one_at_a_time", "seeds"}
 
@@ -48,6 +49,7 @@ class Run:
     seed: int                    # sim.seed
     config: dict | None = None   # validated; None when invalid
     invalid: str = ""            # why the sample is not a valid config
+    tags: dict = field(default_factory=dict)    # design columns stored with the row (saltelli: matrix, column, row)
 
 
 @dataclass
@@ -61,6 +63,7 @@ class Campaign:
     runs: list = field(default_factory=list)
     limits: list = field(default_factory=list)
     spec_dir: str = ""           # where `base:` was found from
+    saltelli: dict | None = None  # {n, keys} of a saltelli design (maglevd.campaign.analysis: Sobol' indices)
     overrides: list = field(default_factory=list)    # --set given to `campaign run`
 
 
@@ -188,19 +191,27 @@ def load_campaign(path, overrides=(), relative_to=None):
     if "random" in design and "one_at_a_time" in design:
         raise ConfigError(f"{path}: design: random and one_at_a_time are alternatives; cross either with grid")
     grid = _grid_points(design.get("grid", {}))
-    varied, strict = _varied_points(design, base, seed)
+    varied, strict, tags = _varied_points(design, base, seed)
     replicas = design.get("seeds", 1)
     if not isinstance(replicas, int) or replicas < 1:
         raise ConfigError(f"{path}: design.seeds: a positive integer, got {replicas!r}")
+    if tags and replicas != 1:
+        raise ConfigError(f"{path}: design.seeds: the saltelli sampler needs one seed per point (the noise would "
+                          "be read as a parameter's effect)")
     keys = list(design.get("grid", {})) + [k for k in (varied[0] if varied else {}) if k not in design.get("grid", {})]
     camp = Campaign(str(path), text, base, float(duration), seed, keys, limits=parse_limits(spec.get("spec") or []),
                     spec_dir=relative_to or os.path.dirname(os.path.abspath(path)), overrides=list(overrides))
+    if tags:
+        camp.saltelli = {"n": design["random"]["n"], "keys": list(design["random"]["keys"]),
+                         "grid": list(design.get("grid", {}))}
     run_id = 0
     for g in grid:
-        for v in varied:
+        for i, v in enumerate(varied):
             for r in range(replicas):
                 params = dict(g, **v)
-                camp.runs.append(_make_run(base, params, run_id, run_seed(seed, run_id, r), strict))
+                run = _make_run(base, params, run_id, run_seed(seed, run_id, r), strict)
+                run.tags = dict(tags[i]) if tags else {}
+                camp.runs.append(run)
                 run_id += 1
     return camp
 
@@ -220,8 +231,10 @@ def _varied_points(design, base, seed):
             raise ConfigError(f"design.random.sampler: one of {list(SAMPLERS)}, got {sampler!r}")
         keys = list(rnd["keys"])
         ppfs = [_distribution(k, rnd["keys"][k], _get(base, k))[0] for k in keys]
+        if sampler == "saltelli":
+            return _saltelli(keys, ppfs, n, seed)
         u = _unit_samples(sampler, n, len(keys), seed)
-        return [{k: float(ppf(u[i, j])) for j, (k, ppf) in enumerate(zip(keys, ppfs))} for i in range(n)], False
+        return [{k: float(ppf(u[i, j])) for j, (k, ppf) in enumerate(zip(keys, ppfs))} for i in range(n)], False, None
     if "one_at_a_time" in design:
         oat = design["one_at_a_time"]
         points = [{k: _get(base, k) for k in oat}]
@@ -230,8 +243,23 @@ def _varied_points(design, base, seed):
             _, half = _distribution(k, dist, nominal)
             for sign in (-1, 1):
                 points.append(dict(points[0], **{k: nominal + sign * half}))
-        return points, True
-    return [{}], True
+        return points, True, None
+    return [{}], True, None
+
+
+def _saltelli(keys, ppfs, n, seed):
+    """Saltelli's matrices as scipy.stats.sobol_indices builds them: A and B from one
+    scrambled Sobol' sequence of 2d dimensions, AB_i = A with column i from B."""
+    from scipy.stats import qmc
+    d = len(keys)
+    u = qmc.Sobol(d=2 * d, scramble=True, seed=seed).random(n)
+    a, b = u[:, :d], u[:, d:]
+    points, tags = [], []
+    for name, m, col in [("A", a, -1), ("B", b, -1)] + [("AB", np.where(np.arange(d) == i, b, a), i) for i in range(d)]:
+        for j in range(n):
+            points.append({k: float(ppf(m[j, c])) for c, (k, ppf) in enumerate(zip(keys, ppfs))})
+            tags.append({"design:matrix": name, "design:column": col, "design:row": j})
+    return points, False, tags
 
 
 def _make_run(base, params, run_id, seed, strict):
