@@ -297,3 +297,15 @@ def test_saltelli_design_and_sobol_indices(tmp_path):
     with pytest.raises(ConfigError, match="saltelli sampler needs one seed per point"):
         load_campaign(write_spec(tmp_path, {"random": {"n": 4, "sampler": "saltelli", "keys": {
             "plant.magnet_br": {"relative": 0.1}}}, "seeds": 2}, name="bad.yaml"))
+
+
+def test_the_static_payload_limit_is_where_a_coil_reaches_its_current_limit(config):
+    import numpy as np
+    from sim_plant.static_load import holding_currents, static_payload_limit
+    limit = config["controller"]["current_loop"]["current_limit"]
+    assert np.allclose(holding_currents(config["plant"], 0.0), 0.0, atol=1e-9)   # the magnets float it alone
+    kg, coil, currents = static_payload_limit(config["plant"], limit)
+    assert coil == "IA" and 0.3 < kg < 0.6
+    assert abs(currents[2]) == pytest.approx(limit[2], rel=1e-3)                # IA at its 2.7 A
+    assert np.all(np.abs(holding_currents(config["plant"], kg * 0.99)) < limit)
+    assert not np.all(np.abs(holding_currents(config["plant"], kg * 1.01)) <= limit)

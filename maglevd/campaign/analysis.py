@@ -43,8 +43,29 @@ def analyse(rows, meta):
                 out["sensitivity"].append({"metric": lim.metric, "param": key, "spearman": rho,
                                            "prcc": partial.get(numeric.index(key)) if key in numeric else None})
     out["sensitivity"].sort(key=lambda s: -abs(s["spearman"]))
+    if "plant.payload_mass" in params and limits:
+        out["payload_held"] = payload_held(valid, params, limits)
     if meta.get("saltelli"):
         out["sobol"] = sobol(rows, meta["saltelli"], [lim.metric for lim in limits if not isinstance(lim.value, str)])
+    return out
+
+
+def payload_held(rows, params, limits):
+    """Per value of the other (categorical) keys, the largest payload at which every run
+    (every seed) meets every limit, with every smaller payload meeting them too."""
+    others = [k for k in params if k != "plant.payload_mass" and not all(_is_num(r.get("param:" + k)) for r in rows)]
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get("param:" + k) for k in others), []).append(r)
+    out = []
+    for g, members in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        held = None
+        for m in sorted({r["param:plant.payload_mass"] for r in members}):
+            if all(all(lim.passes(r) for lim in limits) for r in members if r["param:plant.payload_mass"] == m):
+                held = m
+            else:
+                break
+        out.append({"group": dict(zip(others, g)), "largest_payload_kg": held})
     return out
 
 
@@ -154,6 +175,18 @@ def format_text(rep):
         for s in rep["sensitivity"][:12]:
             prcc = "" if s.get("prcc") is None else f"{s['prcc']:+.3f}"
             lines.append(f"  {s['param']:28s} -> {s['metric']:28s} {s['spearman']:+.3f}   {prcc}")
+    if "static_payload_limit" in rep:
+        s = rep["static_payload_limit"]
+        lines.append(f"static payload limit of the actuators: {s['kg']:.3f} kg ({s['coil']} at its "
+                     f"{s['current_limit_A']:g} A limit; sim_plant.static_load)")
+    for p in rep.get("payload_held", []):
+        where = ", ".join(f"{k}={v}" for k, v in p["group"].items()) or "all runs"
+        kg = p["largest_payload_kg"]
+        frac = ""
+        if kg is not None and "static_payload_limit" in rep and rep["static_payload_limit"]["kg"] > 0:
+            frac = f" = {100 * kg / rep['static_payload_limit']['kg']:.0f} % of the static limit"
+        lines.append(f"largest payload held meeting every limit ({where}): "
+                     + ("none" if kg is None else f"{kg:g} kg{frac}"))
     for s in rep.get("sobol", []):
         where = ", ".join(f"{k}={v}" for k, v in s["grid"].items())
         lines.append(f"Sobol' indices of {s['metric']}{' (' + where + ')' if where else ''}:"

@@ -79,6 +79,8 @@ def cmd_report(args):
     except (OSError, ValueError) as e:
         return fail(f"{args.dir}: not a campaign directory ({e})")
     rep = analyse(store.rows(), store.meta)
+    if "plant.payload_mass" in store.meta["keys"]:
+        rep["static_payload_limit"] = _static_limit(args.dir, store.meta)
     if args.json:
         from maglevd.tools.report import report_json
         print(report_json(rep))
@@ -155,6 +157,18 @@ def cmd_worst(args):
         for lim in camp.limits:
             print(f"  {'FAIL' if not lim.passes(worst) else 'ok  '} {lim.text}   ({lim.metric} = {worst.get(lim.metric)})")
     return 0
+
+
+def _static_limit(directory, meta):
+    """The actuators' static payload limit for the campaign's base plant."""
+    from maglevd.campaign.spec import load_campaign
+    from sim_plant.static_load import static_payload_limit
+    from hal.stage_names import COIL_NAMES
+    camp = load_campaign(os.path.join(directory, "campaign.yaml"), meta.get("overrides", []),
+                         relative_to=meta.get("spec_dir"))
+    limit = camp.base["controller"]["current_loop"]["current_limit"]
+    kg, coil, _ = static_payload_limit(camp.base["plant"], limit)
+    return {"kg": kg, "coil": coil, "current_limit_A": limit[COIL_NAMES.index(coil)] if coil else None}
 
 
 def cmd_rerun(args):

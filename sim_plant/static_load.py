@@ -1,0 +1,59 @@
+"""The largest payload the actuators can hold at the nominal pose, statically.
+
+At the operating point (pose and rates zero) the accelerations are affine in the
+coil currents (the coil forces are Lorentz forces, linear in current; paper 000
+eq. 2.16-2.25): a(i) = a0 + A i.  Holding the carrier still needs a(i) = 0, so
+i = -A^-1 a0; with a payload m the gravity term grows, i(m) is found again, and
+the limit is the largest m for which every |i_k| stays within its current limit
+(controller.current_loop.current_limit).  Bisection on m; the plant's own
+derivative (sim_plant.dynamics.derivative) is the model, so the figure is the
+simulated stage's.
+"""
+import copy
+
+import numpy as np
+
+from sim_plant import layout as L
+from sim_plant.build import derive, parameter_vector
+from sim_plant.dynamics import derivative
+from sim_plant.integrator import N_FORCE_ROWS
+
+
+def holding_currents(plant, payload_kg):
+    """Coil currents (A, I1..ID) that hold the carrier at the nominal pose with this payload."""
+    plant = copy.deepcopy(plant)
+    plant["payload_mass"] = payload_kg
+    p = parameter_vector(plant, derive(plant))
+    x = np.zeros(L.N_STATE)
+    amp, q, f = np.zeros(L.N_COIL), np.zeros((N_FORCE_ROWS, 5)), np.zeros(L.N_STATE)
+
+    def accel(currents):
+        x[L.CUR:L.CUR + L.N_COIL] = currents
+        derivative(x, p, 0.0, amp, f, q)
+        return f[L.VEL:L.VEL + 5].copy()
+    a0 = accel(np.zeros(L.N_COIL))
+    a = np.column_stack([accel(np.eye(L.N_COIL)[k]) - a0 for k in range(L.N_COIL)])
+    return np.linalg.solve(a, -a0)
+
+
+def static_payload_limit(plant, current_limit, hi_kg=20.0, tol_kg=1e-4):
+    """(payload kg, the coil that limits it, the currents there): the largest payload
+    whose holding currents are all within current_limit (A per coil)."""
+    limit = np.asarray(current_limit, dtype=float)
+
+    def fits(m):
+        return bool(np.all(np.abs(holding_currents(plant, m)) <= limit))
+    if not fits(0.0):
+        return 0.0, _limiting(holding_currents(plant, 0.0), limit), holding_currents(plant, 0.0)
+    lo, hi = 0.0, hi_kg
+    if fits(hi):
+        return hi, None, holding_currents(plant, hi)
+    while hi - lo > tol_kg:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    currents = holding_currents(plant, lo)
+    return lo, _limiting(holding_currents(plant, hi), limit), currents
+
+
+def _limiting(currents, limit):
+    return L.COIL_NAMES[int(np.argmax(np.abs(currents) / limit))]
