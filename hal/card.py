@@ -56,6 +56,11 @@ class Card(ABC):
     def open(self):
         """Acquire the card and make ``self.device``; outputs start safe."""
 
+    def check(self):
+        """Raise (one line, for the user) if the card cannot be opened as configured;
+        nothing is written to it.  The daemon asks before its warm-up, so a missing
+        card is reported in a second, not after the compile."""
+
     def open_for_warm_up(self):
         """Make a ``self.device`` of the real types for compiling the loop before it is
         armed.  The sim card is its own throwaway; a hardware card overrides this

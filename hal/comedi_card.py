@@ -204,6 +204,21 @@ class ComediCard(Card):
             self.device = None
             raise
 
+    def check(self):
+        """Open the card(s), check them against the config, close again; nothing written."""
+        s = self.settings
+        lib = cl.Comedilib(s["library"])
+        self.lib = lib
+        opened = []
+        try:
+            opened.append(self._open_device(s["device"], "hal.comedi.device"))
+            if s["ao_device"] and s["ao_device"] != s["device"]:
+                opened.append(self._open_device(s["ao_device"], "hal.comedi.ao_device"))
+            check_card(lib, (opened[0], opened[-1]), self.channels, s)
+        finally:
+            for h in opened:
+                lib.comedi_close(h)
+
     def open_for_warm_up(self):
         """A device of the same types whose kernels never call the card: the loop
         is compiled or loaded from the cache without touching the outputs."""

@@ -456,3 +456,14 @@ def test_a_software_calibration_is_applied_both_ways(fake_lib, card_file):
     comedi_read_adc(card.device, 0.0, adc, aux)
     assert adc[0] == 0
     card.close()
+
+
+def test_maglevd_run_with_a_missing_card_is_one_line_and_exit_2_before_the_warm_up(fake_lib, daemon_env, tmp_path):
+    cfg = yaml.safe_load(open(daemon_env["config"]))
+    cfg["hal"] = {"backend": "comedi", "comedi": {"device": str(tmp_path / "comedi7"), "library": fake_lib}}
+    path = tmp_path / "missing.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    r = cli(daemon_env, "run", "--config", str(path), "--log", daemon_env["log"], "--duration", "1")
+    assert r.returncode == 2 and "hal.comedi.device: cannot open" in r.stderr and "Traceback" not in r.stderr
+    assert "warming up" not in r.stderr                       # refused before the compile
+    assert not os.path.exists(daemon_env["log"])

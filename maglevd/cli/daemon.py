@@ -57,6 +57,7 @@ def cmd_run(args):
     from maglevd.daemon.lifecycle import Daemon
     from maglevd.daemon.runtime_dir import AlreadyRunning
     from maglevd.net.bind_check import EndpointBusy
+    from hal.comedi_lib import ComediError
     try:
         daemon = Daemon(config, os.path.abspath(log), config_source=os.path.abspath(args.config),
                         duration_s=args.duration)
@@ -68,7 +69,7 @@ def cmd_run(args):
     except AlreadyRunning as e:
         print(f"maglevd: {e}", file=sys.stderr)
         return 1
-    except EndpointBusy as e:
+    except (EndpointBusy, ComediError) as e:
         return fail(e)
     fault = daemon.final_fault
     how = f"on a fault: {fault['cause']} ({fault['what']})" if fault else (daemon.stop_reason or "done")

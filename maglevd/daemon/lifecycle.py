@@ -319,6 +319,7 @@ class Daemon:
                 self.runtime_dir, self.config_source)
             self.features["host_claim"] = self.host_claim.describe()
             self._check_endpoints()
+            make_card(self.config).check()         # a hardware card that is missing or miswired: now, not after the compile
             say("warming up: the loop's kernels (compiled once per machine, then loaded from the cache)")
             self._compile_s = self._warm_up()
             say(f"warm-up {self._compile_s:.2f} s")
