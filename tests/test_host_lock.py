@@ -200,21 +200,3 @@ def test_several_holds_in_one_process(host):
     rt_host.restore_throttling(second)
     rt_host.restore_throttling(second)                       # twice: nothing more
     assert sysctl.read_text() == "950000"
-
-
-def test_the_zmq_io_thread_is_given_fifo_only_where_it_is_allowed():
-    """libzmq aborts the process if its I/O thread is refused the policy it was set
-    to, so the daemon asks fifo_allowed() first: where it says yes, a context so
-    configured must start and carry a message; where it says no, we are unprivileged."""
-    assert rt_host.fifo_allowed(0) is False
-    allowed = rt_host.fifo_allowed(10)
-    probe = ("import os, zmq\n"
-             "c = zmq.Context(); c.set(zmq.THREAD_SCHED_POLICY, os.SCHED_FIFO); c.set(zmq.THREAD_PRIORITY, 10)\n"
-             "a = c.socket(zmq.PAIR); a.bind('inproc://x'); b = c.socket(zmq.PAIR); b.connect('inproc://x')\n"
-             "t = c.socket(zmq.PUB); port = t.bind_to_random_port('tcp://127.0.0.1')\n"
-             "a.send(b'ok'); print(b.recv().decode())\n")
-    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=30)
-    if allowed:
-        assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
-    else:
-        assert os.geteuid() != 0 and r.returncode != 0

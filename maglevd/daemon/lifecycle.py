@@ -220,13 +220,6 @@ class Daemon:
                               int(lg["rotate_mb"] * 1e6), lg["rotate_s"], LogLimits.from_config(self.log_path, lg))
         self.drain.event("config", {"warm_up_s": round(self._compile_s, 3), "controller": NAMES[self.active_index()]})
         self.context = zmq.Context()
-        prio = self.config["telemetry"]["priority"]
-        if rt_host.fifo_allowed(prio):
-            # the I/O thread that carries telemetry to its subscribers at the publisher's priority:
-            # at SCHED_OTHER it waits behind the logger's compression (p50 0.33 ms end to end)
-            self.context.set(zmq.THREAD_SCHED_POLICY, os.SCHED_FIFO)
-            self.context.set(zmq.THREAD_PRIORITY, prio)
-            self.features["zmq_io_thread"] = f"SCHED_FIFO {prio}"
         self.control_api = ControlApi(self)
         self.control = ControlServer(self.context, self.control_endpoint, self.control_api)
         path = runtime_dir.ipc_path(self.control_endpoint)

@@ -10,7 +10,6 @@ import ctypes
 import ctypes.util
 import fcntl
 import os
-import threading
 
 from maglevd.daemon import host_lock
 
@@ -54,26 +53,6 @@ def set_fifo(priority):
         return f"granted (SCHED_FIFO {priority})"
     except (PermissionError, OSError) as e:
         return f"refused: SCHED_FIFO {priority}: {e.strerror or e}"
-
-
-def fifo_allowed(priority):
-    """Whether this process may put a thread at SCHED_FIFO `priority` (tried on a
-    throwaway thread).  libzmq aborts the process when its I/O thread is refused
-    the policy it was configured with, so it is asked only when this is true."""
-    if priority <= 0:
-        return False
-    result = []
-
-    def attempt():
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            result.append(True)
-        except (PermissionError, OSError):
-            result.append(False)
-    t = threading.Thread(target=attempt, name="maglevd-fifo-probe")
-    t.start()
-    t.join()
-    return result[0]
 
 
 def pin_cpu(cpu):
