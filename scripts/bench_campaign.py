@@ -1,0 +1,110 @@
+"""Campaign throughput and what feeds it, side by side in one run on this machine.
+
+    python scripts/bench_campaign.py [--runs 400] [--seconds 0.5] [--workers 2]
+
+Prints:
+  process start to first simulated sample, warm cache (median of 5 fresh processes)
+  per-core speed of the loop alone (x real time, 20 kHz, default plant fidelity)
+  and, for each of substeps 1 and 2, the largest pose difference from a 4-substep
+    RK4 reference over the Table II transient (0.5 mm in X)
+  the same runs back to back in one process, then as a campaign on an embedded
+    LocalCluster of --workers processes: throughput ratio, and the campaign's wall
+    time against the ideal (simulated time / per-core speed / workers)
+"""
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import yaml
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+
+START = ("import time; t0 = time.perf_counter()\n"
+         "from maglevd.config.loader import load\n"
+         "from maglevd.campaign.run_one import simulate\n"
+         "c = load('configs/default.yaml')\n"
+         "simulate(c, 1 / c['loop']['rate_hz'])\n"
+         "print(time.perf_counter() - t0)\n")
+
+
+def start_to_first_sample():
+    subprocess.run([sys.executable, "-c", START], cwd=REPO, check=True, capture_output=True)    # warm the cache
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", START], cwd=REPO, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=400)
+    ap.add_argument("--seconds", type=float, default=0.5)
+    ap.add_argument("--workers", type=int, default=2)
+    a = ap.parse_args()
+    from maglevd.campaign.results import ResultStore
+    from maglevd.campaign.run_one import run_config, simulate
+    from maglevd.campaign.runner import open_client, run_campaign
+    from maglevd.campaign.spec import load_campaign
+    from maglevd.config.loader import apply_override, load
+
+    start_s = start_to_first_sample()
+    base = load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4"])
+    simulate(base, 0.01)
+    t0 = time.perf_counter()
+    simulate(base, 2.0)
+    speed = 2.0 / (time.perf_counter() - t0)
+    pose = {}
+    for sub in (1, 2, 4):
+        cfg = load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4", f"sim.substeps={sub}"])
+        apply_override(cfg, "sim.seed", 0, "bench")
+        rows, loop = simulate(cfg, 0.2)
+        pose[sub] = rows[:, loop.layout.aux][:, :5]          # /sim/truth: the true pose
+    accuracy = {sub: np.max(np.abs(pose[sub] - pose[4]), axis=0) for sub in (1, 2)}
+
+    with tempfile.TemporaryDirectory() as d:
+        spec = os.path.join(d, "spec.yaml")
+        with open(spec, "w") as f:
+            yaml.safe_dump({"base": os.path.join(REPO, "configs", "default.yaml"), "set": ["plant.initial.X=5.0e-4"],
+                            "duration_s": a.seconds, "seed": 1,
+                            "design": {"random": {"n": a.runs, "sampler": "lhs", "keys": {
+                                "plant.magnet_br": {"relative": 0.05}, "plant.payload_mass": {"uniform": [0, 0.1]}}}}},
+                           f)
+        camp = load_campaign(spec)
+        t0 = time.perf_counter()
+        for r in camp.runs:
+            run_config(r.config, a.seconds)
+        serial_s = time.perf_counter() - t0
+        client, what = open_client(None, a.workers)
+        client.wait_for_workers(a.workers)
+        store = ResultStore(os.path.join(d, "out"), camp)
+        t0 = time.perf_counter()
+        run_campaign(camp, store, client, batch_size=8)
+        campaign_s = time.perf_counter() - t0
+        client.close()
+        client.cluster.close()
+        n_rows = len(store.rows())
+    sim_total = a.runs * a.seconds
+    ideal = sim_total / speed / a.workers
+    print(f"process start to first simulated sample, warm cache: {start_s:.2f} s (median of 5; target <= 1 s)")
+    print(f"per-core speed, loop alone, 20 kHz, substeps 2: {speed:.1f}x real time (target >= 30x)")
+    names = ("X m", "theta rad", "Z m", "phi rad", "psi rad")
+    for sub, err in accuracy.items():
+        print(f"  substeps {sub}: max |pose - 4-substep RK4| over 0.2 s of the Table II transient: "
+              + ", ".join(f"{n.split()[0]} {e:.2e} {n.split()[1]}" for n, e in zip(names, err)))
+    print(f"{a.runs} runs x {a.seconds} s ({sim_total:.0f} s simulated):")
+    print(f"  one process, back to back: {serial_s:6.1f} s  ({a.runs / serial_s:.1f} runs/s)")
+    print(f"  campaign, {what}: {campaign_s:6.1f} s  ({n_rows / campaign_s:.1f} runs/s), "
+          f"throughput {serial_s / campaign_s:.2f}x one process (target >= 1.8x); "
+          f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.1f} s (target within 15 %)")
+
+
+if __name__ == "__main__":
+    main()
