@@ -10,7 +10,7 @@ from hal.stage_names import COIL_NAMES, DOF_NAMES
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.tools.report import transient_and_effort
+from maglevd.tools.report import coil_resistances, transient_and_effort
 
 STEADY_FRACTION = 0.25          # as maglevd report: the last quarter of the run is "at rest"
 S_REF = COMMON_STATE.offset("ref")
@@ -46,7 +46,8 @@ def metrics_row(rows, loop, config):
     steady = slice(int(len(t) * (1 - STEADY_FRACTION)), len(t))
     lay = loop.layout
     out = transient_and_effort(t, rows[:, lay.pose], reference_columns(rows, loop, config), rows[:, lay.i],
-                               rows[:, lay.dac], config, rate, steady)
+                               rows[:, lay.dac], config, rate, steady,
+                               coil_resistances(getattr(loop.card, "derived", None)))
     row = {}
     for group in ("dof", "coils"):
         for name, values in out[group].items():
@@ -77,7 +78,8 @@ def metric_columns():
     """Every metric column a valid row has, in order."""
     dof = ("initial_error", "settling_2pct_s", "settling_5pct_s", "overshoot", "overshoot_pct", "resolution_rms",
            "steady_mean")
-    coil = ("peak_current_A", "peak_voltage_V", "rest_rms_current_A", "rest_rms_voltage_V", "time_at_clamp_s")
+    coil = ("peak_current_A", "peak_voltage_V", "rest_rms_current_A", "rest_rms_voltage_V", "time_at_clamp_s",
+            "rest_heating_W")
     return [f"{m}.{d}" for d in DOF_NAMES for m in dof] + [f"{m}.{c}" for c in COIL_NAMES for m in coil] + \
         ["fault", "fault_sample"]
 

@@ -58,9 +58,23 @@ def reference(state, config):
     return np.where(np.isnan(state["ref"]), ref0, state["ref"])
 
 
-def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, steady):
+def coil_resistances(derived):
+    """[5] ohms from the derived plant table (values, or the log's "value unit (how)"
+    text), or None when it has none (a hardware card's log)."""
+    out = []
+    for name in COIL_NAMES:
+        v = derived.get(f"R_{name}") if derived else None
+        if v is None:
+            return None
+        # as the log stores it ("%.9g"), so a campaign's row and its rerun's report agree exactly
+        out.append(float(f"{v[0]:.9g}") if isinstance(v, tuple) else float(str(v).split()[0]))
+    return out
+
+
+def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, steady, resistance=None):
     """Per DOF the transient (settling, overshoot) and the resolution at rest; per coil
-    the control effort (peak and at-rest rms current and voltage, time at the clamp).
+    the control effort (peak and at-rest rms current and voltage, time at the clamp,
+    and the I^2 R the coil dissipates at rest when its resistance is known).
     Plain arrays [n, 5]; `steady` is the slice of samples at rest.  `maglevd report`
     and the campaign workers (maglevd.campaign.run_one) both compute it here."""
     out = {"dof": {}, "coils": {}}
@@ -88,6 +102,8 @@ def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, s
                               "rest_rms_current_A": metrics.rms(coil_currents[steady, c]),
                               "rest_rms_voltage_V": metrics.rms(dac_v[steady, c]),
                               "time_at_clamp_s": float(np.sum(np.abs(dac_v[:, c]) >= clamp - lsb) / rate)}
+        if resistance is not None:
+            out["coils"][name]["rest_heating_W"] = float(np.mean(np.square(coil_currents[steady, c]))) * resistance[c]
     return out
 
 
@@ -99,6 +115,7 @@ def analyse(path, truth=False, steady_fraction=0.25):
         state = log.common_state(("ref",))
         events = marked_events(log)
         config, rate = log.config, log.rate_hz
+        resistance = coil_resistances(log.derived)
     t = sample["t"]
     if len(t) < 10:
         raise ValueError(f"{path}: only {len(t)} samples, too few to analyse")
@@ -115,7 +132,7 @@ def analyse(path, truth=False, steady_fraction=0.25):
     if config["controller"]["type"] == "pid":
         out["partition"] = config["controller"]["partition"]
     pose = np.column_stack([pose_src[name] for name in DOF_NAMES])
-    out.update(transient_and_effort(t, pose, ref, sample["i"], sample["dac"], config, rate, steady))
+    out.update(transient_and_effort(t, pose, ref, sample["i"], sample["dac"], config, rate, steady, resistance))
     exc = config["controller"]["excitation"]
     # the response from the samples a controller ran in (it generates the excitation)
     window = (t >= exc["start"]) & (t <= exc["start"] + exc["duration"]) & ~np.isnan(state["ref"][:, 0])
@@ -151,10 +168,11 @@ def format_text(rep):
         lines.append(f"{name:7s} {unit:5s} {_fmt(name, d['initial_error'])}  {s2:>8s}  {s5:>8s} "
                      f"{_fmt(name, d['overshoot'])}  {d['overshoot_pct']:6.1f}  {_fmt(name, d['resolution_rms'])}"
                      .replace("   nan", "   n/a"))
-    lines.append("coil   peak A   peak V   at clamp (s)   at rest: rms A   rms V")
+    lines.append("coil   peak A   peak V   at clamp (s)   at rest: rms A   rms V   I^2R W")
     for name, c in rep["coils"].items():
+        heat = f"{c['rest_heating_W']:8.4f}" if "rest_heating_W" in c else "     n/a"
         lines.append(f"{name:5s} {c['peak_current_A']:7.3f}  {c['peak_voltage_V']:7.3f}  {c['time_at_clamp_s']:8.4f}"
-                     f"       {c['rest_rms_current_A']:14.4f} {c['rest_rms_voltage_V']:7.4f}")
+                     f"       {c['rest_rms_current_A']:14.4f} {c['rest_rms_voltage_V']:7.4f} {heat}")
     fr = rep.get("frequency_response")
     if fr:
         bw = fr["bandwidth_3db_hz"]
