@@ -36,6 +36,8 @@ FAULTS = [
     {"kind": "coil_open", "channel": 3, "value": 0.0, "duration": 0.5},
     {"kind": "amp_saturation", "channel": 0, "value": 9.0, "duration": 0.5},
     {"kind": "sensor_stuck", "channel": 1, "value": 0.0, "duration": 0.5},
+    {"kind": "payload_step", "channel": 0, "value": 0.25},     # payload_drop.yaml: a 250 g payload on,
+    {"kind": "payload_step", "channel": 0, "value": 0.0},      # then off (a disturbance, not a fault)
 ]
 
 
