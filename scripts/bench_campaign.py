@@ -48,6 +48,7 @@ def main():
     ap.add_argument("--runs", type=int, default=400)
     ap.add_argument("--seconds", type=float, default=0.5)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--batch", type=int, default=8, help="runs per task")
     a = ap.parse_args()
     from maglevd.campaign.results import ResultStore
     from maglevd.campaign.run_one import run_config, simulate
@@ -58,9 +59,12 @@ def main():
     start_s = start_to_first_sample()
     base = load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4"])
     simulate(base, 0.01)
-    t0 = time.perf_counter()
-    simulate(base, 2.0)
-    speed = 2.0 / (time.perf_counter() - t0)
+    walls = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        simulate(base, 1.0)
+        walls.append(time.perf_counter() - t0)
+    speed = 1.0 / statistics.median(walls)
     pose = {}
     for sub in (1, 2, 4):
         cfg = load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4", f"sim.substeps={sub}"])
@@ -86,13 +90,14 @@ def main():
         client.wait_for_workers(a.workers)
         store = ResultStore(os.path.join(d, "out"), camp)
         t0 = time.perf_counter()
-        run_campaign(camp, store, client, batch_size=8)
+        run_campaign(camp, store, client, batch_size=a.batch)
         campaign_s = time.perf_counter() - t0
         client.close()
         client.cluster.close()
         n_rows = len(store.rows())
     sim_total = a.runs * a.seconds
     ideal = sim_total / speed / a.workers
+    ideal_runs = serial_s / a.workers            # the same runs' own per-core speed
     print(f"process start to first simulated sample, warm cache: {start_s:.2f} s (median of 5; target <= 1 s)")
     print(f"per-core speed, loop alone, 20 kHz, substeps 2: {speed:.1f}x real time (target >= 30x)")
     names = ("X m", "theta rad", "Z m", "phi rad", "psi rad")
@@ -103,7 +108,9 @@ def main():
     print(f"  one process, back to back: {serial_s:6.1f} s  ({a.runs / serial_s:.1f} runs/s)")
     print(f"  campaign, {what}: {campaign_s:6.1f} s  ({n_rows / campaign_s:.1f} runs/s), "
           f"throughput {serial_s / campaign_s:.2f}x one process (target >= 1.8x); "
-          f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.1f} s (target within 15 %)")
+          f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.1f} s from the loop's speed, "
+          f"{100 * (campaign_s / ideal_runs - 1):+.0f} % against {ideal_runs:.1f} s from the runs' own back to back "
+          f"(target within 15 %); --batch {a.batch}")
 
 
 if __name__ == "__main__":
