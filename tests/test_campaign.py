@@ -78,7 +78,7 @@ def test_a_random_sample_out_of_bounds_is_an_invalid_run_not_an_error(tmp_path):
     ({"random": {"n": 3, "keys": {"plant.coil_resistance": {"relative": 0.2}}}},
      "plant.coil_resistance: relative needs a numeric nominal value, the base has None (derived from other keys"),
     ({"random": {"n": 3, "sampler": "halton", "keys": {"plant.magnet_br": {"relative": 0.2}}}},
-     "design.random.sampler: one of ['lhs', 'sobol', 'monte_carlo']"),
+     "design.random.sampler: one of ['lhs', 'sobol', 'monte_carlo', 'saltelli'], got 'halton'"),
     ({"random": {"n": 3, "keys": {"plant.magnet_br": {"triangular": 0.2}}}}, "unknown distribution 'triangular'"),
 ])
 def test_a_bad_spec_exits_2_naming_the_key(tmp_path, design, message):
