@@ -89,8 +89,10 @@ def main():
         client, what = open_client(None, a.workers)
         client.wait_for_workers(a.workers)
         store = ResultStore(os.path.join(d, "out"), camp)
+        first = []
         t0 = time.perf_counter()
-        run_campaign(camp, store, client, batch_size=a.batch)
+        run_campaign(camp, store, client, batch_size=a.batch,
+                     on_rows=lambda done, failed: first.append(time.perf_counter() - t0) if done and not first else None)
         campaign_s = time.perf_counter() - t0
         client.close()
         client.cluster.close()
@@ -110,7 +112,8 @@ def main():
           f"throughput {serial_s / campaign_s:.2f}x one process (target >= 1.8x); "
           f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.1f} s from the loop's speed, "
           f"{100 * (campaign_s / ideal_runs - 1):+.0f} % against {ideal_runs:.1f} s from the runs' own back to back "
-          f"(target within 15 %); --batch {a.batch}")
+          f"(target within 15 %); --batch {a.batch}; first rows after {first[0] if first else float('nan'):.1f} s "
+          f"(the workers' warm-up)")
 
 
 if __name__ == "__main__":
