@@ -309,3 +309,15 @@ def test_the_static_payload_limit_is_where_a_coil_reaches_its_current_limit(conf
     assert abs(currents[2]) == pytest.approx(limit[2], rel=1e-3)                # IA at its 2.7 A
     assert np.all(np.abs(holding_currents(config["plant"], kg * 0.99)) < limit)
     assert not np.all(np.abs(holding_currents(config["plant"], kg * 1.01)) <= limit)
+
+
+def test_a_missing_empty_or_broken_spec_is_one_line_and_exit_2(tmp_path):
+    for text, expect in ((None, "cannot read the campaign spec"), ("", "a campaign spec is a mapping"),
+                         ("design: [\n", "not valid YAML"), ("keep_logs: true\n", "unknown key 'keep_logs'")):
+        path = tmp_path / "s.yaml"
+        if text is None:
+            path.unlink(missing_ok=True)
+        else:
+            path.write_text(text)
+        r = maglevd("campaign", "run", str(path), "--out", str(tmp_path / "o"))
+        assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr, r.stderr

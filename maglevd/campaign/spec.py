@@ -38,7 +38,7 @@ import yaml
 from maglevd.config.loader import ConfigError, apply_override, load
 
 SAMPLERS = ("lhs", "sobol", "monte_carlo", "saltelli")
-TOP_KEYS = {"base", "set", "duration_s", "seed", "design", "spec", "keep_logs"}
+TOP_KEYS = {"base", "set", "duration_s", "seed", "design", "spec"}
 DESIGN_KEYS = {"grid", "random", "one_at_a_time", "seeds"}
 
 
@@ -167,9 +167,15 @@ def load_campaign(path, overrides=(), relative_to=None):
     marked invalid.  relative_to: the directory `base:` is relative to (default:
     the spec's; a stored campaign.yaml names the original one)."""
     from maglevd.campaign.limits import parse_limits
-    with open(path, encoding="utf-8") as f:
-        text = f.read()
-    spec = yaml.safe_load(text) if text.strip() else None
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read the campaign spec ({e.strerror})") from None
+    try:
+        spec = yaml.safe_load(text) if text.strip() else None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML ({e})") from None
     if not isinstance(spec, dict):
         raise ConfigError(f"{path}: a campaign spec is a mapping (README, \"Campaigns\"), got {spec!r}")
     unknown = set(spec) - TOP_KEYS
