@@ -321,3 +321,16 @@ def test_a_missing_empty_or_broken_spec_is_one_line_and_exit_2(tmp_path):
             path.write_text(text)
         r = maglevd("campaign", "run", str(path), "--out", str(tmp_path / "o"))
         assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_keep_failing_writes_the_log_of_every_failing_run_only(tmp_path):
+    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.05, 0.1]}},
+                      ["resolution_rms.X <= 1.0", "settling_5pct_s.X <= 1.0e-9"])    # the second: every run fails
+    out = tmp_path / "out"
+    r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "1", "--keep-failing", timeout=600)
+    assert r.returncode == 0, r.stderr
+    rows = ResultStore(str(out)).rows()
+    logs = sorted(p.name for p in (out / "logs").iterdir())
+    assert logs == [f"run-{row['run_id']}.mcap" for row in rows]
+    rep = json.loads(maglevd("report", str(out / "logs" / logs[1]), "--json").stdout)
+    assert rep["dof"]["X"]["resolution_rms"] == rows[1]["resolution_rms.X"]          # the same run, bit-exact
