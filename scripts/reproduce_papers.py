@@ -89,6 +89,26 @@ def table2(workdir, duration):
     return results
 
 
+def effort_at_rest(results):
+    """The control effort at rest beside the transient figures: the last 25 % of each
+    Table II run (maglevd report's at-rest window), amplifier input volts from the DAC codes."""
+    print()
+    print("Control effort (maglevd report): at rest (last 25 % of each run above) the rms amplifier input V per "
+          "coil, rms coil current A and the coils' I^2R (with a payload: mostly its static load); over the whole "
+          "run the peak V and the time any coil spent at the clamp")
+    print(f"{'':27s}{'rms V  I1    I2    IA    IC    ID':>36s} {'peak V':>7s} {'rms A  IA    IC    ID':>24s} "
+          f"{'clamp s':>8s} {'I^2R W':>7s}")
+    for (label, payload), (_, measured) in results.items():
+        c = measured["coils"]
+        coils = list(c)
+        heat = sum(c[n].get("rest_heating_W", float("nan")) for n in coils)
+        volts = "".join(f"{c[n]['rest_rms_voltage_V']:6.2f}" for n in coils)
+        amps = "".join(f"{c[n]['rest_rms_current_A']:6.3f}" for n in coils[2:])
+        peak = max(c[n]["peak_voltage_V"] for n in coils)
+        clamp = sum(c[n]["time_at_clamp_s"] for n in coils)
+        print(f"{label + (' +250 g' if payload else ''):27s}{volts}      {peak:7.2f}       {amps} {clamp:8.4f} {heat:7.3f}")
+
+
 def bandwidths(workdir, duration):
     print()
     print("Paper 001 closed-loop -3 dB bandwidth (Hz) vs ours: log chirp 1-1000 Hz on each DOF's reference")
@@ -121,7 +141,7 @@ def main():
     ap.add_argument("--quick", action="store_true", help="shorter runs")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        table2(d, 0.4 if a.quick else 0.8)
+        effort_at_rest(table2(d, 0.4 if a.quick else 0.8))
         bandwidths(d, 1.2 if a.quick else 2.1)
 
 
