@@ -137,8 +137,8 @@ def test_a_campaign_on_the_embedded_cluster_and_rerun_bit_exact(tmp_path):
 
 
 def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_path):
-    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12, 0.14]}},
-                      duration=0.3)
+    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.05, 0.1, 0.15]}, "seeds": 5},
+                      duration=1.0)                 # 20 runs of about 0.1 s wall each: time to interrupt
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=REPO)
     p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),
@@ -148,18 +148,18 @@ def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_pat
         parts = [n for n in os.listdir(out / "results")] if (out / "results").exists() else []
         if len([n for n in parts if n.endswith(".parquet") and not n.startswith(".")]) >= 2:
             break
-        time.sleep(0.2)
+        time.sleep(0.02)
     p.send_signal(signal.SIGINT)
     err = p.communicate(timeout=120)[1]
     assert p.returncode == 130, err
     done_before = ResultStore(str(out)).done_ids()
-    assert 2 <= len(done_before) < 8, err
+    assert 2 <= len(done_before) < 20, err
     r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "1")
     assert r.returncode == 2 and "--resume continues it" in r.stderr
     r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "1", "--resume", timeout=600)
     assert r.returncode == 0, r.stderr
     rows = ResultStore(str(out)).rows()
-    assert [row["run_id"] for row in rows] == list(range(8))                 # each run exactly once
+    assert [row["run_id"] for row in rows] == list(range(20))                # each run exactly once
 
 
 def _port():
@@ -197,8 +197,8 @@ def dask_cluster(tmp_path):
 
 def test_a_campaign_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_cluster):
     address, workers = dask_cluster
-    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1]},
-                                 "seeds": 2}, duration=0.2)
+    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12, 0.14]},
+                                 "seeds": 2}, duration=1.0)      # 16 runs of about 0.1 s wall: the kill lands mid-way
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=REPO)
     p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),
@@ -207,15 +207,16 @@ def test_a_campaign_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_
     deadline = time.time() + 300
     while time.time() < deadline and not (
             (out / "results").exists() and any(n.endswith(".parquet") for n in os.listdir(out / "results"))):
-        time.sleep(0.1)
+        time.sleep(0.02)
     finished = ResultStore(str(out)).done_ids()
     workers[0].kill()                                  # mid-campaign: its running task is retried elsewhere
     err = p.communicate(timeout=600)[1]
     assert p.returncode == 0, err
     assert f"scheduler {address}" in err
     rows = ResultStore(str(out)).rows()
-    assert [row["run_id"] for row in rows] == list(range(12))
+    assert [row["run_id"] for row in rows] == list(range(16))
     assert finished <= {row["run_id"] for row in rows}
+    assert len(finished) < 16                          # the worker was killed before the end
 
 
 def test_plots_for_each_kind_of_design(tmp_path):
