@@ -20,6 +20,8 @@ design:
       plant.sensor_offsets[0]: {normal: [0.0, 2.0e-6]}
 spec:
   - fault == none
+  - steady_mean.Z >= -2.0e-5         # held at its reference, not resting on the vertical stop (1 mm)
+  - steady_mean.Z <= 2.0e-5
   - settling_5pct_s.X <= 0.1
   - resolution_rms.X <= 2.0e-6
   - rest_rms_voltage_V.I1 <= 5.0

@@ -23,6 +23,17 @@ def analyse(rows, meta):
     if limits:
         y, lo, hi = yield_interval(sum(passed_all), len(valid))
         out["yield"] = {"passed": sum(passed_all), "of": len(valid), "yield": y, "low": lo, "high": hi}
+        # per value of the grid's categorical keys (a robustness Monte Carlo per controller)
+        grid = [k for k in meta.get("grid_keys", []) if not all(_is_num(r.get("param:" + k)) for r in valid)]
+        if grid:
+            groups = {}
+            for r, ok in zip(valid, passed_all):
+                groups.setdefault(tuple(r.get("param:" + k) for k in grid), []).append(ok)
+            out["yield_by"] = []
+            for g, oks in sorted(groups.items(), key=lambda kv: str(kv[0])):
+                y, lo, hi = yield_interval(sum(oks), len(oks))
+                out["yield_by"].append({"group": dict(zip(grid, g)), "passed": sum(oks), "of": len(oks),
+                                        "yield": y, "low": lo, "high": hi})
     params = [k for k in meta["keys"]]
     for lim in limits:
         if isinstance(lim.value, str) or not valid:
@@ -32,9 +43,11 @@ def analyse(rows, meta):
                              "run_id": worst["run_id"], "seed": worst["seed"],
                              "params": {k: worst.get("param:" + k) for k in params}})
     numeric = [k for k in params if all(_is_num(r.get("param:" + k)) for r in valid)]
+    ranked = set()
     for lim in limits:
-        if isinstance(lim.value, str):
+        if isinstance(lim.value, str) or lim.metric in ranked:     # a two-sided limit: one ranking
             continue
+        ranked.add(lim.metric)
         y = [r.get(lim.metric) for r in valid]
         partial = _prcc([[r.get("param:" + k) for r in valid] for k in numeric], y)
         for key in params:
@@ -43,7 +56,7 @@ def analyse(rows, meta):
                 out["sensitivity"].append({"metric": lim.metric, "param": key, "spearman": rho,
                                            "prcc": partial.get(numeric.index(key)) if key in numeric else None})
     out["sensitivity"].sort(key=lambda s: -abs(s["spearman"]))
-    if "plant.payload_mass" in params and limits:
+    if "plant.payload_mass" in meta.get("grid_keys", []) and limits:
         out["payload_held"] = payload_held(valid, params, limits)
     if meta.get("saltelli"):
         out["sobol"] = sobol(rows, meta["saltelli"], [lim.metric for lim in limits if not isinstance(lim.value, str)])
@@ -162,6 +175,10 @@ def format_text(rep):
         y = rep["yield"]
         lines.append(f"yield (every limit): {y['passed']}/{y['of']} = {100 * y['yield']:.1f} % "
                      f"(95 % Clopper-Pearson {100 * y['low']:.1f}-{100 * y['high']:.1f} %)")
+    for y in rep.get("yield_by", []):
+        where = ", ".join(f"{k}={v}" for k, v in y["group"].items())
+        lines.append(f"  {where:40s} {y['passed']:6d}/{y['of']:<6d} {100 * y['yield']:6.1f} % "
+                     f"[{100 * y['low']:.1f}, {100 * y['high']:.1f}]  (every limit)")
     for lim in rep["limits"]:
         lines.append(f"  {lim['limit']:40s} {lim['passed']:6d}/{lim['of']:<6d} {100 * lim['yield']:6.1f} % "
                      f"[{100 * lim['low']:.1f}, {100 * lim['high']:.1f}]")

@@ -58,6 +58,7 @@ class ResultStore:
         meta = {"spec": campaign.source, "keys": campaign.keys, "duration_s": campaign.duration_s,
                 "seed": campaign.seed, "runs": len(campaign.runs), "limits": [lim.text for lim in campaign.limits],
                 "spec_dir": campaign.spec_dir, "overrides": campaign.overrides, "saltelli": campaign.saltelli,
+                "grid_keys": campaign.grid_keys,
                 "versions": versions(), "git_revision": git_revision()}
         if resume and os.path.exists(os.path.join(directory, "campaign.json")):
             with open(os.path.join(directory, "campaign.yaml")) as f:

@@ -65,6 +65,7 @@ class Campaign:
     spec_dir: str = ""           # where `base:` was found from
     saltelli: dict | None = None  # {n, keys} of a saltelli design (maglevd.campaign.analysis: Sobol' indices)
     overrides: list = field(default_factory=list)    # --set given to `campaign run`
+    grid_keys: list = field(default_factory=list)    # the keys of design.grid
 
 
 def run_seed(campaign_seed, run_id, replica):
@@ -207,6 +208,7 @@ def load_campaign(path, overrides=(), relative_to=None):
     keys = list(design.get("grid", {})) + [k for k in (varied[0] if varied else {}) if k not in design.get("grid", {})]
     camp = Campaign(str(path), text, base, float(duration), seed, keys, limits=parse_limits(spec.get("spec") or []),
                     spec_dir=relative_to or os.path.dirname(os.path.abspath(path)), overrides=list(overrides))
+    camp.grid_keys = list(design.get("grid", {}))
     if tags:
         camp.saltelli = {"n": design["random"]["n"], "keys": list(design["random"]["keys"]),
                          "grid": list(design.get("grid", {}))}

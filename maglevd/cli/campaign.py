@@ -79,7 +79,7 @@ def cmd_report(args):
     except (OSError, ValueError) as e:
         return fail(f"{args.dir}: not a campaign directory ({e})")
     rep = analyse(store.rows(), store.meta)
-    if "plant.payload_mass" in store.meta["keys"]:
+    if "plant.payload_mass" in store.meta["keys"]:            # the figure to compare the payloads with
         rep["static_payload_limit"] = _static_limit(args.dir, store.meta)
     if args.json:
         from maglevd.tools.report import report_json
