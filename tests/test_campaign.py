@@ -145,8 +145,7 @@ def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_pat
                           "--workers", "1", "--batch", "1"], env=env, cwd=REPO, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while time.time() < deadline:
-        parts = [n for n in os.listdir(out / "results")] if (out / "results").exists() else []
-        if len([n for n in parts if n.endswith(".parquet") and not n.startswith(".")]) >= 2:
+        if len(finished_parts(out)) >= 2:
             break
         time.sleep(0.02)
     p.send_signal(signal.SIGINT)
@@ -160,6 +159,13 @@ def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_pat
     assert r.returncode == 0, r.stderr
     rows = ResultStore(str(out)).rows()
     assert [row["run_id"] for row in rows] == list(range(20))                # each run exactly once
+
+
+def finished_parts(out):
+    """The part files a campaign has finished (a part being written is hidden: .part-*)."""
+    results = out / "results"
+    return [n for n in os.listdir(results) if n.endswith(".parquet") and not n.startswith(".")] \
+        if results.exists() else []
 
 
 def _port():
@@ -205,8 +211,7 @@ def test_a_campaign_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_
                           "--scheduler", address, "--batch", "1"], env=env, cwd=REPO, stderr=subprocess.PIPE,
                          text=True)
     deadline = time.time() + 300
-    while time.time() < deadline and not (
-            (out / "results").exists() and any(n.endswith(".parquet") for n in os.listdir(out / "results"))):
+    while time.time() < deadline and not finished_parts(out):
         time.sleep(0.02)
     finished = ResultStore(str(out)).done_ids()
     workers[0].kill()                                  # mid-campaign: its running task is retried elsewhere

@@ -52,8 +52,7 @@ class ResultStore:
                 self.meta = json.load(f)
             return
         os.makedirs(self.results, exist_ok=True)
-        existing = os.listdir(self.results)
-        if existing and not resume:
+        if self.parts() and not resume:
             raise FileExistsError(f"{directory}: has results already; --resume continues it, or choose another --out")
         meta = {"spec": campaign.source, "keys": campaign.keys, "duration_s": campaign.duration_s,
                 "seed": campaign.seed, "runs": len(campaign.runs), "limits": [lim.text for lim in campaign.limits],
@@ -71,11 +70,16 @@ class ResultStore:
         self.meta = meta
         self.param_types = _param_types(campaign)
 
+    def parts(self):
+        """The finished part files (not one being written: those are hidden until renamed)."""
+        if not os.path.isdir(self.results):
+            return []
+        return sorted(os.path.join(self.results, n) for n in os.listdir(self.results)
+                      if n.endswith(".parquet") and not n.startswith("."))
+
     def done_ids(self):
         """Run ids that have a row already."""
-        if not os.path.isdir(self.results) or not os.listdir(self.results):
-            return set()
-        return set(pq.read_table(self.results, columns=["run_id"]).column("run_id").to_pylist())
+        return {i for f in self.parts() for i in pq.read_table(f, columns=["run_id"]).column("run_id").to_pylist()}
 
     def write(self, rows):
         """One part file of finished rows (dicts); atomic (written beside, then renamed)."""
@@ -93,8 +97,7 @@ class ResultStore:
 
     def table(self):
         """Every finished row, one table (pyarrow), sorted by run id."""
-        files = [os.path.join(self.results, n) for n in os.listdir(self.results) if n.endswith(".parquet")
-                 and not n.startswith(".")] if os.path.isdir(self.results) else []
+        files = self.parts()
         if not files:
             return None
         tables = [pq.read_table(f) for f in files]
