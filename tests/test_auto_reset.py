@@ -35,3 +35,30 @@ def test_an_overrun_burst_is_reset_after_the_holdoff_at_most_max_resets_per_wind
     assert not policy.due(fault)            # two in the window already
     clock[0] = 70.0
     assert policy.due(fault)                # the window has moved on
+
+
+def test_the_daemon_re_arms_by_itself_after_an_overrun_burst(daemon_env, tmp_path):
+    """Through a real daemon: the card stops answering for 4 ms (the outputs held: the
+    card's own watchdog off), the catch-up cycles overrun, `overruns` latches, and with
+    safety.auto_reset on the daemon resets it by itself after the hold-off, logged.
+    (A stall much longer than this lets the laterally unstable carrier drift out of
+    its sensors' range first: that is a sensor fault, which waits for an operator.)"""
+    import json
+
+    import yaml
+
+    from tests.conftest import cli
+    from tests.mcap_read import read_log
+    cfg = yaml.safe_load(open(daemon_env["config"]))
+    cfg["safety"] = {"enabled": True, "auto_reset": {"enabled": True, "holdoff_s": 0.5}}
+    cfg["hal"] = {"card_watchdog_ms": 0.0}
+    cfg["daemon"] = dict(cfg["daemon"], fault_after_overruns=10, overrun_policy="catch_up")
+    cfg["sim"] = {"events": [{"t": 2.0, "kind": "card_hang", "value": 0.004}]}
+    path = tmp_path / "auto.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    r = cli(daemon_env, "run", "--config", str(path), "--log", daemon_env["log"], "--duration", "5")
+    events = read_log(daemon_env["log"], "/maglev/event")
+    resets = [json.loads(e["detail"]) for e in events if e["kind"] == "auto_reset"]
+    faults = [json.loads(e["detail"]) for e in events if e["kind"] == "fault"]
+    assert any(f["cause"] == "overruns" for f in faults), (faults, r.stderr)
+    assert resets and resets[0]["ok"] is True and resets[0]["cleared"]["cause"] == "overruns", resets
