@@ -18,6 +18,8 @@ calibration for a channel (NI M-series: ``comedi_soft_calibrate`` writes it,
 ``comedi_get_softcal_converter`` reads it), raw <-> volts goes through its
 polynomial instead.
 """
+import ctypes
+import os
 from collections import namedtuple
 
 import numpy as np
@@ -26,8 +28,8 @@ from numba import njit, types
 from hal import comedi_lib as cl
 from hal.card import Card
 from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, ChannelMap, volts_to_code
-from hal.rt_clock import monotonic_ns
 from hal.comedi_lib import ComediError
+from hal.rt_clock import monotonic_ns
 
 # comedilib, called by symbol name from compiled code (resolved when the code is
 # loaded, after ComediCard.open() loaded the library: the kernels stay cacheable)
@@ -289,7 +291,6 @@ Plan = namedtuple("Plan", "ai ao ai_specs ao_specs ai_maxdata ao_maxdata adc_cal
 
 
 def _device_hint(device):
-    import os
     if not os.path.exists(device):
         return " (no such device: is the driver loaded? `ls /dev/comedi*`, `dmesg | grep -i comedi`)"
     if not os.access(device, os.R_OK | os.W_OK):
@@ -353,7 +354,7 @@ def _softcal(lib, handle, sd, chans, ranges, direction, setting):
     if lib.comedi_get_default_calibration_path is None or lib.comedi_get_softcal_converter is None:
         return cal, "soft-calibrated card, but this comedilib has no softcal API: uncalibrated"
     path = lib.comedi_get_default_calibration_path(handle)
-    parsed = lib.comedi_parse_calibration_file(ctypes_string(path)) if path else None
+    parsed = lib.comedi_parse_calibration_file(ctypes.string_at(path)) if path else None
     if not parsed:
         return cal, "soft-calibrated card without a calibration file (run comedi_soft_calibrate): uncalibrated"
     poly = cl.ComediPolynomial()
@@ -369,11 +370,6 @@ def _softcal(lib, handle, sd, chans, ranges, direction, setting):
         if lib.comedi_cleanup_calibration is not None:
             lib.comedi_cleanup_calibration(parsed)
     return cal, "software (comedi_get_softcal_converter)"
-
-
-def ctypes_string(address):
-    import ctypes
-    return ctypes.string_at(address)
 
 
 def check_card(lib, handles, channels, s):

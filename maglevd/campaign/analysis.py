@@ -87,6 +87,7 @@ def sobol(rows, design, metrics):
     and metric, from a saltelli design's A, B and AB runs (scipy.stats.sobol_indices);
     a group with an invalid run or a NaN metric is reported as such."""
     import warnings
+
     from scipy.stats import sobol_indices
     n, keys, grid = design["n"], design["keys"], design["grid"]
     groups = {}

@@ -36,6 +36,7 @@ def plot_campaign(rows, meta, spec_text, out_path, metric=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from maglevd.campaign.limits import parse_limits
     metric = metric or default_metric(meta)
     valid = [r for r in rows if not r.get("invalid")]

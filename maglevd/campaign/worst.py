@@ -72,6 +72,7 @@ def corners(bounds, rng):
 def search(camp, design, client, trials, batch, on_progress=None):
     """(worst row, its params, every evaluated row)."""
     import optuna
+
     from maglevd.campaign.runner import run_batch
     from maglevd.campaign.spec import _grid_points
     optuna.logging.set_verbosity(optuna.logging.WARNING)

@@ -12,7 +12,13 @@ class _RunsBar:
 
     def __init__(self, total, label):
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
         self.total, self.tty, self.last_decile = total, sys.stderr.isatty(), -1
         self.bar = None
         if self.tty:
@@ -110,6 +116,7 @@ def cmd_plot(args):
 
 def cmd_worst(args):
     import yaml
+
     from maglevd.campaign.spec import load_campaign
     try:
         if os.path.isdir(args.source):
@@ -161,9 +168,9 @@ def cmd_worst(args):
 
 def _static_limit(directory, meta):
     """The actuators' static payload limit for the campaign's base plant."""
+    from hal.stage_names import COIL_NAMES
     from maglevd.campaign.spec import load_campaign
     from sim_plant.static_load import static_payload_limit
-    from hal.stage_names import COIL_NAMES
     camp = load_campaign(os.path.join(directory, "campaign.yaml"), meta.get("overrides", []),
                          relative_to=meta.get("spec_dir"))
     limit = camp.base["controller"]["current_loop"]["current_limit"]
