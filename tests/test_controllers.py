@@ -218,3 +218,19 @@ def test_kernels_give_the_same_numbers_compiled_and_as_plain_python(tmp_path):
     for name in jit.files:
         assert np.array_equal(jit[name], py[name]), name
         assert np.abs(jit[name][:, :5]).max() > 0          # they did command something
+
+
+def test_the_naive_pairing_is_nearly_decoupled_and_the_others_are_not():
+    """README, "The naive partition": the RGA of our naive sensor-coil pairing stays
+    near 1 from DC to 50 Hz; swapping the lateral sensors makes those loops fight."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("rga", os.path.join(REPO, "scripts", "naive_partition_rga.py"))
+    rga = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rga)
+    from maglevd.config.loader import load
+    from maglevd.controllers.pid_naive import PAIRING
+    g = rga.current_to_sensor(load(os.path.join(REPO, "configs", "default.yaml")))
+    for f in (0.0, 50.0):
+        assert all(0.6 < v < 1.4 for v in rga.paired_rga(g, PAIRING, f)), f
+    swapped = (PAIRING[2],) + tuple(PAIRING[1:2]) + (PAIRING[0],) + tuple(PAIRING[3:])
+    assert all(abs(v) < 0.3 for v in rga.paired_rga(g, swapped, 0.0)[0::2][:2])
