@@ -1,7 +1,7 @@
 """What a Comedi card offers, the way comedilib's `comedi_board_info` shows it, and
-whether it matches the config (hal.comedi_card.check_card)."""
+whether it matches the config (hal.comedi_check.check_card)."""
 from hal import comedi_lib as cl
-from hal.comedi_card import check_card
+from hal.comedi_check import check_card
 from hal.comedi_lib import ComediError
 
 
@@ -46,7 +46,7 @@ def probe(settings, channels):
     """{library, cards: [{device, driver, board, subdevices}], match, ok} for the
     configured card (and hal.comedi.ao_device); ComediError when the library or a
     device cannot be opened."""
-    from hal.comedi_card import _device_hint
+    from hal.comedi_check import device_hint
     lib = cl.Comedilib(settings["library"])
     paths = [("hal.comedi.device", settings["device"])]
     if settings["ao_device"] and settings["ao_device"] != settings["device"]:
@@ -56,7 +56,7 @@ def probe(settings, channels):
         for key, path in paths:
             handle = lib.comedi_open(path.encode())
             if not handle:
-                raise ComediError(f"{key}: cannot open {path}: {lib.error()}" + _device_hint(path))
+                raise ComediError(f"{key}: cannot open {path}: {lib.error()}" + device_hint(path))
             handles.append(handle)
         info = {"library": lib.name, "cards": [_describe(lib, h, p, channels.n_adc) for h, (_, p) in zip(handles, paths)]}
         try:
