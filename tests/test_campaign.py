@@ -340,3 +340,21 @@ def test_keep_failing_writes_the_log_of_every_failing_run_only(tmp_path):
     assert logs == [f"run-{row['run_id']}.mcap" for row in rows]
     rep = json.loads(maglevd("report", str(out / "logs" / logs[1]), "--json").stdout)
     assert rep["dof"]["X"]["resolution_rms"] == rows[1]["resolution_rms.X"]          # the same run, bit-exact
+
+
+def test_the_yield_per_controller_and_the_payload_held_per_controller():
+    from maglevd.campaign.analysis import analyse
+    meta = {"runs": 8, "keys": ["controller.type", "plant.payload_mass"],
+            "grid_keys": ["controller.type", "plant.payload_mass"], "limits": ["fault == none"]}
+    rows = []
+    for i, (ctl, kg, fault) in enumerate([("pid", 0.0, "none"), ("pid", 0.1, "none"), ("pid", 0.2, "sensor_range"),
+                                          ("pid", 0.3, "none"), ("adaptive", 0.0, "none"),
+                                          ("adaptive", 0.1, "none"), ("adaptive", 0.2, "none"),
+                                          ("adaptive", 0.3, "travel")]):
+        rows.append({"run_id": i, "seed": i, "invalid": "", "fault": fault, "param:controller.type": ctl,
+                     "param:plant.payload_mass": kg})
+    rep = analyse(rows, meta)
+    by = {y["group"]["controller.type"]: (y["passed"], y["of"]) for y in rep["yield_by"]}
+    assert by == {"pid": (3, 4), "adaptive": (3, 4)}
+    held = {p["group"]["controller.type"]: p["largest_payload_kg"] for p in rep["payload_held"]}
+    assert held == {"pid": 0.1, "adaptive": 0.2}          # pid's 0.3 kg pass does not count past its 0.2 kg fault
