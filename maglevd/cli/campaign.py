@@ -5,39 +5,7 @@ import sys
 
 from maglevd.cli.common import EXIT_INTERRUPTED, fail, refuse_existing
 from maglevd.config.loader import ConfigError
-
-
-class _RunsBar:
-    """runs done/total, failures and ETA on stderr (a terminal), and a line per 10 % otherwise."""
-
-    def __init__(self, total, label):
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeRemainingColumn,
-        )
-        self.total, self.tty, self.last_decile = total, sys.stderr.isatty(), -1
-        self.bar = None
-        if self.tty:
-            self.bar = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(),
-                                TextColumn("{task.fields[failed]} failed"), TextColumn("ETA"), TimeRemainingColumn(),
-                                console=Console(file=sys.stderr))
-            self.task = self.bar.add_task(label, total=total, failed=0)
-            self.bar.start()
-
-    def __call__(self, done, failed):
-        if self.bar:
-            self.bar.update(self.task, completed=done, failed=failed)
-        elif self.total and done * 10 // self.total > self.last_decile:
-            self.last_decile = done * 10 // self.total
-            print(f"maglevd campaign: {done}/{self.total} runs, {failed} failed", file=sys.stderr, flush=True)
-
-    def close(self):
-        if self.bar:
-            self.bar.stop()
+from maglevd.tools.progress import RunsProgress
 
 
 def cmd_run(args):
@@ -58,7 +26,7 @@ def cmd_run(args):
     link = dashboard(client)
     print(f"maglevd campaign: {len(camp.runs)} runs of {camp.duration_s} s on {what}"
           + (f"; dashboard {link}" if link else ""), file=sys.stderr, flush=True)
-    bar = _RunsBar(len(camp.runs), "campaign")
+    bar = RunsProgress(len(camp.runs), "campaign")
     try:
         done, failed, invalid = run_campaign(camp, store, client, args.batch, keep, bar, args.resume)
     except KeyboardInterrupt:

@@ -1,12 +1,21 @@
-"""A progress bar for simulated time on a terminal (stderr), drawn by ``rich``; silent otherwise.
+"""Progress on a terminal (stderr), drawn by ``rich``.
 
-Shows: label, bar, percentage, simulated seconds done/total, speed in x real time, elapsed and ETA.
+Progress: simulated time (`maglevd sim`): label, bar, percentage, simulated seconds
+done/total, speed in x real time, elapsed and ETA; silent off a terminal.
+RunsProgress: a campaign's runs done/total, failures and ETA.
 """
 import sys
 import time
 
 from rich.console import Console
-from rich.progress import BarColumn, TaskProgressColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    TaskProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.progress import Progress as _RichProgress
 
 REDRAW_S = 0.1          # update() redraws at most this often unless forced
@@ -57,6 +66,33 @@ class Progress:
             self.update(done_s, force=True)
             self._bar.stop()
             self.enabled = False
+
+
+class RunsProgress:
+    """Runs done of `total`, failures and ETA (`maglevd campaign`), on stderr: a bar on a
+    terminal, a line per 10 % otherwise.  Call it with (done, failed) as runs finish."""
+
+    def __init__(self, total, label):
+        self.total, self.tty, self.last_decile = total, sys.stderr.isatty(), -1
+        self.bar = None
+        if self.tty:
+            self.bar = _RichProgress(TextColumn(label), BarColumn(), MofNCompleteColumn(),
+                                     TextColumn("{task.fields[failed]} failed"), TextColumn("ETA"),
+                                     TimeRemainingColumn(), console=Console(file=sys.stderr))
+            self.task = self.bar.add_task(label, total=total, failed=0)
+            self.bar.start()
+
+    def __call__(self, done, failed):
+        if self.bar:
+            self.bar.update(self.task, completed=done, failed=failed)
+        elif self.total and done * 10 // self.total > self.last_decile:
+            self.last_decile = done * 10 // self.total
+            print(f"maglevd campaign: {done}/{self.total} runs, {failed} failed", file=sys.stderr, flush=True)
+
+    def close(self):
+        if self.bar:
+            self.bar.stop()
+            self.bar = None
 
 
 def _isatty(stream):
