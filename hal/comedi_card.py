@@ -26,7 +26,7 @@ from numba import njit, types
 from hal import comedi_lib as cl
 from hal.card import Card
 from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, ChannelMap, volts_to_code
-from hal.comedi_check import Plan, check_card, device_hint, softcal_poly
+from hal.comedi_check import Plan, check_card, open_devices, softcal_poly
 from hal.comedi_lib import ComediError
 from hal.rt_clock import monotonic_ns
 
@@ -53,7 +53,7 @@ ComediDevice = namedtuple("ComediDevice", (
 ))
 CYCLE, CYCLE_WRITES, READ, WRITE, SAFE = range(5)
 M_TIMING, M_DRY, M_ERRORS, M_ERRNO = range(4)
-NEXT_SAMPLE, IMMEDIATE = 0, 1
+NEXT_SAMPLE = 0                  # mode[M_TIMING]: OUTPUT_TIMINGS.index(hal.comedi.output_timing)
 OUTPUT_TIMINGS = ("next_sample", "immediate")
 EIO = 5
 # what read_adc logs beside each sample (on /card/io)
@@ -164,20 +164,12 @@ class ComediCard(Card):
         return self.handles[0] if self.handles else None
 
     # -- lifecycle -----------------------------------------------------------------
-    def _open_device(self, path, key):
-        handle = self.lib.comedi_open(path.encode())
-        if not handle:
-            raise ComediError(f"{key}: cannot open {path}: {self.lib.error()}" + device_hint(path))
-        return handle
-
     def open(self):
         """Open the card(s), check them against the config, drive the outputs safe."""
         s = self.settings
         self.lib = cl.Comedilib(s["library"])
-        opened = [self._open_device(s["device"], "hal.comedi.device")]
+        opened = open_devices(self.lib, s)
         try:
-            if s["ao_device"] and s["ao_device"] != s["device"]:
-                opened.append(self._open_device(s["ao_device"], "hal.comedi.ao_device"))
             self.handles = (opened[0], opened[-1])
             plan = check_card(self.lib, self.handles, self.channels, s)
             self.subdevices = (plan.ai, plan.ao)
@@ -195,18 +187,13 @@ class ComediCard(Card):
 
     def check(self):
         """Open the card(s), check them against the config, close again; nothing written."""
-        s = self.settings
-        lib = cl.Comedilib(s["library"])
-        self.lib = lib
-        opened = []
+        self.lib = cl.Comedilib(self.settings["library"])
+        opened = open_devices(self.lib, self.settings)
         try:
-            opened.append(self._open_device(s["device"], "hal.comedi.device"))
-            if s["ao_device"] and s["ao_device"] != s["device"]:
-                opened.append(self._open_device(s["ao_device"], "hal.comedi.ao_device"))
-            check_card(lib, (opened[0], opened[-1]), self.channels, s)
+            check_card(self.lib, (opened[0], opened[-1]), self.channels, self.settings)
         finally:
             for h in opened:
-                lib.comedi_close(h)
+                self.lib.comedi_close(h)
 
     def open_for_warm_up(self):
         """A device of the same types whose kernels never call the card: the loop

@@ -28,6 +28,31 @@ def softcal_poly(cal, x):
 Plan = namedtuple("Plan", "ai ao ai_specs ao_specs ai_maxdata ao_maxdata adc_cal dac_cal calibration safe_raw")
 
 
+def device_paths(settings):
+    """[(config key, path)]: the input card, then the output card when it is another one."""
+    paths = [("hal.comedi.device", settings["device"])]
+    if settings["ao_device"] and settings["ao_device"] != settings["device"]:
+        paths.append(("hal.comedi.ao_device", settings["ao_device"]))
+    return paths
+
+
+def open_devices(lib, settings):
+    """comedi_t handles of device_paths(settings), in order; ComediError (one line, with
+    a hint) for one that cannot be opened, after closing those already open."""
+    handles = []
+    try:
+        for key, path in device_paths(settings):
+            handle = lib.comedi_open(path.encode())
+            if not handle:
+                raise ComediError(f"{key}: cannot open {path}: {lib.error()}" + device_hint(path))
+            handles.append(handle)
+    except ComediError:
+        for h in handles:
+            lib.comedi_close(h)
+        raise
+    return handles
+
+
 def device_hint(device):
     if not os.path.exists(device):
         return " (no such device: is the driver loaded? `ls /dev/comedi*`, `dmesg | grep -i comedi`)"

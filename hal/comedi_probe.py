@@ -1,7 +1,7 @@
 """What a Comedi card offers, the way comedilib's `comedi_board_info` shows it, and
 whether it matches the config (hal.comedi_check.check_card)."""
 from hal import comedi_lib as cl
-from hal.comedi_check import check_card
+from hal.comedi_check import check_card, device_paths, open_devices
 from hal.comedi_lib import ComediError
 
 
@@ -46,18 +46,10 @@ def probe(settings, channels):
     """{library, cards: [{device, driver, board, subdevices}], match, ok} for the
     configured card (and hal.comedi.ao_device); ComediError when the library or a
     device cannot be opened."""
-    from hal.comedi_check import device_hint
     lib = cl.Comedilib(settings["library"])
-    paths = [("hal.comedi.device", settings["device"])]
-    if settings["ao_device"] and settings["ao_device"] != settings["device"]:
-        paths.append(("hal.comedi.ao_device", settings["ao_device"]))
-    handles = []
+    paths = device_paths(settings)
+    handles = open_devices(lib, settings)
     try:
-        for key, path in paths:
-            handle = lib.comedi_open(path.encode())
-            if not handle:
-                raise ComediError(f"{key}: cannot open {path}: {lib.error()}" + device_hint(path))
-            handles.append(handle)
         info = {"library": lib.name, "cards": [_describe(lib, h, p, channels.n_adc) for h, (_, p) in zip(handles, paths)]}
         try:
             plan = check_card(lib, (handles[0], handles[-1]), channels, settings)

@@ -39,7 +39,8 @@ def config():
 DAEMON_RATE = 10000.0
 
 
-def _free_port():
+def free_port():
+    """A TCP port on 127.0.0.1 that nothing listens on now."""
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
@@ -50,7 +51,7 @@ def _free_port():
 @pytest.fixture
 def daemon_env(tmp_path):
     rdir = tmp_path / "run"
-    port = _free_port()
+    port = free_port()
     cfg = {
         "loop": {"rate_hz": DAEMON_RATE},
         "controller": {"type": "pid"},

@@ -3,7 +3,6 @@ embedded LocalCluster, and a `dask scheduler` + `dask worker` started here)."""
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -15,7 +14,7 @@ from maglevd.campaign.limits import parse_limits, yield_interval
 from maglevd.campaign.results import ResultStore
 from maglevd.campaign.spec import load_campaign, run_seed
 from maglevd.config.loader import ConfigError
-from tests.conftest import REPO, maglevd
+from tests.conftest import REPO, free_port, maglevd
 
 DEFAULT = os.path.join(REPO, "configs", "default.yaml")
 
@@ -168,18 +167,10 @@ def finished_parts(out):
         if results.exists() else []
 
 
-def _port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 @pytest.fixture
 def dask_cluster(tmp_path):
     """A real `dask scheduler` and two `dask worker` processes on 127.0.0.1."""
-    port = _port()
+    port = free_port()
     env = dict(os.environ, PYTHONPATH=REPO)
     dask = os.path.join(os.path.dirname(sys.executable), "dask")
     procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],

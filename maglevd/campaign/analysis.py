@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from maglevd.campaign.limits import Limit, parse_limits, yield_interval
+from maglevd.campaign.limits import meets, parse_limits, yield_interval
 
 
 def analyse(rows, meta):
@@ -14,7 +14,7 @@ def analyse(rows, meta):
     valid = [r for r in rows if not r.get("invalid")]
     out = {"runs": meta["runs"], "finished": len(rows), "invalid": len(rows) - len(valid), "limits": [],
            "worst": [], "sensitivity": []}
-    passed_all = [all(lim.passes(r) for lim in limits) for r in valid]
+    passed_all = [meets(limits, r) for r in valid]
     for lim in limits:
         n_pass = sum(lim.passes(r) for r in valid)
         y, lo, hi = yield_interval(n_pass, len(valid))
@@ -74,7 +74,7 @@ def payload_held(rows, params, limits):
     for g, members in sorted(groups.items(), key=lambda kv: str(kv[0])):
         held = None
         for m in sorted({r["param:plant.payload_mass"] for r in members}):
-            if all(all(lim.passes(r) for lim in limits) for r in members if r["param:plant.payload_mass"] == m):
+            if all(meets(limits, r) for r in members if r["param:plant.payload_mass"] == m):
                 held = m
             else:
                 break
@@ -220,5 +220,3 @@ def _fmt(v):
         return "nan" if v != v else f"{v:.4g}"
     return str(v)
 
-
-__all__ = ["analyse", "format_text", "Limit"]

@@ -46,6 +46,11 @@ class Limit:
             else (0.0 if self.passes(row) else abs(v - self.value))
 
 
+def meets(limits, row):
+    """Whether a result row meets every limit."""
+    return all(lim.passes(row) for lim in limits)
+
+
 def parse_limits(lines):
     if not isinstance(lines, list):
         raise ConfigError(f"spec: expected a list of 'metric op value' lines, got {lines!r}")
@@ -63,14 +68,6 @@ def parse_limits(lines):
             value = raw
         out.append(Limit(metric, op, value, str(line).strip()))
     return out
-
-
-def check_metrics(limits, columns):
-    """ConfigError for a limit naming a metric the results do not have."""
-    for lim in limits:
-        if lim.metric not in columns:
-            near = sorted(c for c in columns if c.split(".")[0] == lim.metric.split(".")[0]) or sorted(columns)[:8]
-            raise ConfigError(f"spec: {lim.text!r}: no metric {lim.metric!r}; e.g. {', '.join(near[:8])}")
 
 
 def yield_interval(passed, total, confidence=0.95):

@@ -9,6 +9,8 @@ import math
 import numpy as np
 import yaml
 
+from maglevd.campaign.limits import meets, parse_limits
+
 
 def _numeric(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
@@ -16,7 +18,6 @@ def _numeric(v):
 
 def default_metric(meta):
     """The first numeric limit's metric, else X's 5 % settling time."""
-    from maglevd.campaign.limits import parse_limits
     for lim in parse_limits(meta.get("limits") or []):
         if not isinstance(lim.value, str):
             return lim.metric
@@ -37,7 +38,6 @@ def plot_campaign(rows, meta, spec_text, out_path, metric=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from maglevd.campaign.limits import parse_limits
     metric = metric or default_metric(meta)
     valid = [r for r in rows if not r.get("invalid")]
     if not valid or metric not in valid[0]:
@@ -107,7 +107,7 @@ def _scatter(plt, rows, keys, metric, limits):
     cols = max(len(numeric), 1)
     fig, axes = plt.subplots(1, cols, figsize=(3.2 * cols, 3.2), squeeze=False, sharey=True)
     groups = sorted({tuple(r.get("param:" + k) for k in categorical) for r in rows})
-    ok = [all(lim.passes(r) for lim in limits) for r in rows]
+    ok = [meets(limits, r) for r in rows]
     for j, k in enumerate(numeric or [None]):
         ax = axes[0, j]
         for g in groups:

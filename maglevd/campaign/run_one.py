@@ -6,11 +6,10 @@ import time
 import numpy as np
 
 from hal.backends import make_card
-from hal.stage_names import COIL_NAMES, DOF_NAMES
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.tools.report import coil_resistances, transient_and_effort
+from maglevd.tools.report import coil_resistances, reference, transient_and_effort
 
 STEADY_FRACTION = 0.25          # as maglevd report: the last quarter of the run is "at rest"
 S_REF = COMMON_STATE.offset("ref")
@@ -30,13 +29,19 @@ def simulate(config, duration_s):
 
 def reference_columns(rows, loop, config):
     """[n, 5] reference per sample: the controller's state where it logs one, else
-    controller.reference (as maglevd.tools.report.reference)."""
-    ref0 = np.array([config["controller"]["reference"][name] for name in DOF_NAMES])
-    ctrl = rows[:, loop.layout.ctrl]
+    controller.reference (maglevd.tools.report.reference, as the report reads a log)."""
     if loop.logged:
         off = loop.logged[0].offset
-        return ctrl[:, off + S_REF:off + S_REF + 5]
-    return np.tile(ref0, (rows.shape[0], 1))
+        ref = rows[:, loop.layout.ctrl][:, off + S_REF:off + S_REF + 5]
+    else:
+        ref = np.full((rows.shape[0], 5), np.nan)
+    return reference({"ref": ref}, config)
+
+
+def flatten(report):
+    """'<metric>.<DOF or coil>' columns from the report's dof and coils tables."""
+    return {f"{metric}.{name}": float(v) for group in ("dof", "coils") for name, values in report[group].items()
+            for metric, v in values.items()}
 
 
 def metrics_row(rows, loop, config):
@@ -48,11 +53,7 @@ def metrics_row(rows, loop, config):
     out = transient_and_effort(t, rows[:, lay.pose], reference_columns(rows, loop, config), rows[:, lay.i],
                                rows[:, lay.dac], config, rate, steady,
                                coil_resistances(getattr(loop.card, "derived", None)))
-    row = {}
-    for group in ("dof", "coils"):
-        for name, values in out[group].items():
-            for metric, v in values.items():
-                row[f"{metric}.{name}"] = float(v)
+    row = flatten(out)
     fault = faults.describe(loop.safety[1])
     row["fault"] = fault["cause"] if fault else "none"
     row["fault_sample"] = fault["sample"] if fault else -1
@@ -74,26 +75,12 @@ def run_config(config, duration_s):
     return row
 
 
-def metric_columns():
-    """Every metric column a valid row has, in order."""
-    dof = ("initial_error", "settling_2pct_s", "settling_5pct_s", "overshoot", "overshoot_pct", "resolution_rms",
-           "steady_mean")
-    coil = ("peak_current_A", "peak_voltage_V", "rest_rms_current_A", "rest_rms_voltage_V", "time_at_clamp_s",
-            "rest_heating_W")
-    return [f"{m}.{d}" for d in DOF_NAMES for m in dof] + [f"{m}.{c}" for c in COIL_NAMES for m in coil] + \
-        ["fault", "fault_sample"]
-
-
 def metrics_from_log(path):
     """The same row from a run's MCAP (`maglevd campaign rerun`): `maglevd report`'s
     analysis of the file, flattened as metrics_row does."""
     from maglevd.tools.report import analyse
     rep = analyse(path)
-    row = {}
-    for group in ("dof", "coils"):
-        for name, values in rep[group].items():
-            for metric, v in values.items():
-                row[f"{metric}.{name}"] = float(v)
+    row = flatten(rep)
     fault = next((e["detail"] for e in rep["events"] if e["kind"] == "fault"), None)
     row["fault"] = fault["cause"] if fault else "none"
     row["fault_sample"] = fault["sample"] if fault else -1

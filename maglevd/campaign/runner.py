@@ -13,6 +13,8 @@ import socket
 
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
+from maglevd.campaign.limits import meets
+
 
 class WarmUp(WorkerPlugin):
     """Compile the kernels a campaign needs once per worker, before its first task."""
@@ -40,7 +42,7 @@ def run_batch(batch, duration_s, log_dir, keep, limits):
         row = run_config(config, duration_s)
         row.update({"run_id": run_id, "seed": seed, "worker": f"{host}:{os.getpid()}"})
         row.update({"param:" + k: v for k, v in params.items()})
-        failing = not row["invalid"] and limits and not all(lim.passes(row) for lim in limits)
+        failing = not row["invalid"] and limits and not meets(limits, row)
         if log_dir and not row["invalid"] and (keep == "all" or (keep == "failing" and failing)):
             from maglevd.tools.offline_sim import run_sim
             run_sim(config, duration_s, os.path.join(log_dir, f"run-{run_id}.mcap"), progress=False)
@@ -100,8 +102,7 @@ def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resum
                 row.update(tags[row["run_id"]])
             store.write(rows)
             n_done += len(rows)
-            n_failed += sum(1 for row in rows if row["invalid"] or (camp.limits and not all(
-                lim.passes(row) for lim in camp.limits)))
+            n_failed += sum(1 for row in rows if row["invalid"] or (camp.limits and not meets(camp.limits, row)))
             if on_rows:
                 on_rows(n_done, n_failed)
     except BaseException:

@@ -217,7 +217,7 @@ def load_campaign(path, overrides=(), relative_to=None):
         for i, v in enumerate(varied):
             for r in range(replicas):
                 params = dict(g, **v)
-                run = _make_run(base, params, run_id, run_seed(seed, run_id, r), strict)
+                run = make_run(base, params, run_id, run_seed(seed, run_id, r), strict)
                 run.tags = dict(tags[i]) if tags else {}
                 camp.runs.append(run)
                 run_id += 1
@@ -270,7 +270,9 @@ def _saltelli(keys, ppfs, n, seed):
     return points, False, tags
 
 
-def _make_run(base, params, run_id, seed, strict):
+def make_run(base, params, run_id, seed, strict):
+    """The Run of a design point: the base config with params and sim.seed applied and
+    validated; strict: a bad value raises ConfigError, else the run is marked invalid."""
     config = copy.deepcopy(base)
     try:
         for key, value in params.items():

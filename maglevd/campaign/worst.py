@@ -9,13 +9,12 @@ normal mean +-3 sd.  A run's violation is the largest over the spec's limits of
 (how far past the limit) / |limit| (a metric that is NaN, or a failed `==`
 limit, counts as 10: never settled is worse than any finite miss).
 """
-import copy
 import itertools
 import math
 
 import numpy as np
 
-from maglevd.campaign.spec import apply_param, run_seed
+from maglevd.campaign.spec import make_run, run_seed
 from maglevd.config.loader import ConfigError
 
 MAX_CORNERS = 64
@@ -86,20 +85,14 @@ def search(camp, design, client, trials, batch, on_progress=None):
         """Run the points on the cluster; their rows, in order (an invalid config: its row says so)."""
         rows, jobs = [], []
         for params in points:
-            run_id = next_id[0]
+            run = make_run(camp.base, params, next_id[0], run_seed(camp.seed, next_id[0], 0), strict=False)
             next_id[0] += 1
-            seed = run_seed(camp.seed, run_id, 0)
-            config = copy.deepcopy(camp.base)
-            try:
-                for k, v in params.items():
-                    apply_param(config, k, v, f"design: {k}")
-                apply_param(config, "sim.seed", seed, "sim.seed")
-            except ConfigError as e:
-                rows.append({"run_id": run_id, "seed": seed, "invalid": str(e),
+            if run.config is None:
+                rows.append({"run_id": run.run_id, "seed": run.seed, "invalid": run.invalid,
                              **{"param:" + k: v for k, v in params.items()}})
                 continue
             rows.append(None)
-            jobs.append((len(rows) - 1, (run_id, seed, params, config)))
+            jobs.append((len(rows) - 1, (run.run_id, run.seed, params, run.config)))
         futures = [(at, client.submit(run_batch, [job], camp.duration_s, "", "", camp.limits, pure=False, retries=2))
                    for at, job in jobs]
         for at, f in futures:
