@@ -126,34 +126,21 @@ def logger_capacity(width, seconds=3.0):
         return n / (time.perf_counter() - t0)
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--rate", type=float, default=20000.0)
-    ap.add_argument("--controller", default="pid")
-    a = ap.parse_args()
-    from maglevd.daemon import rt_host
+def q(x):
+    return [float(np.percentile(x, 50)), float(np.percentile(x, 99)), float(np.percentile(x, 99.9)), float(x.max())]
+
+
+def run_daemon(a, packer):
+    """One daemon run with telemetry.packer = packer: loop lateness and execution (us),
+    logged sequence numbers, telemetry end-to-end latencies (us), the final status,
+    and the warm start figures."""
     from maglevd.net.control_client import request
-    period_us = int(round(1e6 / a.rate))
-    cpu = os.cpu_count() - 1
-    print(f"{a.rate:.0f} Hz ({period_us} us), {a.seconds:.0f} s each, CPU {cpu}, SCHED_FIFO 80; "
-          f"RT throttling before the run: {rt_host.describe_throttling()}")
-    rows = []
-    saved = rt_host.disable_throttling()[1]     # the daemon does the same by default; same for both
-    try:
-        ct = cyclictest(a.seconds, period_us, cpu, 80)
-    finally:
-        rt_host.restore_throttling(saved)
-    if ct:
-        hist, mx, over = ct
-        p = pct_hist(hist)
-        rows.append(("cyclictest wake-up", p[0], p[1], p[2], mx, "", "", ""))
     with tempfile.TemporaryDirectory() as d:
         port = 29000 + os.getpid() % 1000
         cfg = os.path.join(d, "bench.yaml")
         with open(cfg, "w") as f:
             f.write(f"loop: {{rate_hz: {a.rate}}}\ncontroller: {{type: {a.controller}}}\n"
-                    f"telemetry: {{endpoint: 'tcp://127.0.0.1:{port}'}}\n"
+                    f"telemetry: {{endpoint: 'tcp://127.0.0.1:{port}', packer: {packer}}}\n"
                     f"daemon: {{fault_after_overruns: 1000000000}}\n")
         env = dict(os.environ, MAGLEVD_RUNTIME_DIR=os.path.join(d, "run"), PYTHONPATH=REPO)
         log = os.path.join(d, "bench.mcap")
@@ -169,7 +156,7 @@ def main():
                 time.sleep(0.2)
         # one subscriber process where the scheduler puts it (kept off the loop's CPU instead, as
         # isolcpus= would keep it, it measured the same: 467 vs 484 us p50 side by side)
-        subs = {"end-to-end": telemetry_latency(f"tcp://127.0.0.1:{port}", t0, a.seconds - 3, None)}
+        sub = telemetry_latency(f"tcp://127.0.0.1:{port}", t0, a.seconds - 3, None)
         final = None
         while proc.poll() is None:
             try:
@@ -177,7 +164,7 @@ def main():
             except Exception:
                 pass
             time.sleep(0.5)
-        lat = {name: np.array(json.loads(p.communicate()[0] or "[]")) for name, p in subs.items()}
+        lat = np.array(json.loads(sub.communicate()[0] or "[]"))
         err = proc.stderr.read()
         if proc.returncode != 0:
             print(err)
@@ -186,22 +173,52 @@ def main():
         late = np.array([m.lateness_us for m in timing])
         exe = np.array([m.exec_us for m in timing])
         seq = np.array([m.seq for m in read_log(log, "/maglev/sample")])
-    expected = int(a.seconds * a.rate)
-    overruns = final["overruns"] if final else "?"
-    dropped = (final or {}).get("dropped_log", "?")
-    q = lambda x: [float(np.percentile(x, 50)), float(np.percentile(x, 99)), float(np.percentile(x, 99.9)), float(x.max())]  # noqa: E731
-    lp, ep = q(late), q(exe)
-    rows.append(("maglevd wake-up lateness", *lp, f"{overruns}", f"{expected - len(seq)} of {expected}", ""))
-    rows.append(("maglevd execution", *ep, "", "", f"{100 * ep[1] / period_us:.1f} % (p99)"))
-    for name, tl in lat.items():
-        if len(tl):
-            rows.append((f"telemetry {name}"[:26], *q(tl), "", f"{len(tl)} received", ""))
+    return late, exe, seq, lat, final, starts
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--rate", type=float, default=20000.0)
+    ap.add_argument("--controller", default="pid")
+    ap.add_argument("--packers", default="native,python",
+                    help="telemetry.packer values to run side by side, comma-separated")
+    a = ap.parse_args()
+    from maglevd.daemon import rt_host
+    period_us = int(round(1e6 / a.rate))
+    cpu = os.cpu_count() - 1
+    print(f"{a.rate:.0f} Hz ({period_us} us), {a.seconds:.0f} s each, CPU {cpu}, SCHED_FIFO 80; "
+          f"RT throttling before the run: {rt_host.describe_throttling()}")
+    rows = []
+    saved = rt_host.disable_throttling()[1]     # the daemon does the same by default; same for both
+    try:
+        ct = cyclictest(a.seconds, period_us, cpu, 80)
+    finally:
+        rt_host.restore_throttling(saved)
+    if ct:
+        hist, mx, over = ct
+        p = pct_hist(hist)
+        rows.append(("cyclictest wake-up", p[0], p[1], p[2], mx, "", "", ""))
+    starts, final, notes = None, None, []
+    for packer in a.packers.split(","):
+        late, exe, seq, lat, final, st = run_daemon(a, packer)
+        starts = starts or st
+        expected = int(a.seconds * a.rate)
+        overruns = final["overruns"] if final else "?"
+        dropped = (final or {}).get("dropped_log", "?")
+        lp, ep = q(late), q(exe)
+        rows.append((f"[{packer}] wake-up lateness", *lp, f"{overruns}", f"{expected - len(seq)} of {expected}", ""))
+        rows.append((f"[{packer}] execution", *ep, "", "", f"{100 * ep[1] / period_us:.1f} % (p99)"))
+        if len(lat):
+            rows.append((f"[{packer}] telemetry e2e", *q(lat), "", f"{len(lat)} received", ""))
+        notes.append(f"[{packer}] logger dropped (the daemon's own count): {dropped}; "
+                     f"telemetry: {(final or {}).get('realtime', {}).get('telemetry_packer')}")
     cap = logger_capacity(0)
     print(f"{'':26s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'max':>9s} {'overruns':>9s} {'missing samples':>18s} {'of period':>14s}")
     for name, p50, p99, p999, mx, o, dr, per in rows:
         print(f"{name:26s} {p50:8.1f} {p99:8.1f} {p999:8.1f} {mx if isinstance(mx, str) else float(mx):9.1f} "
               f"{o:>9s} {dr:>18s} {per:>14s}")
-    print(f"logger dropped (daemon's own count): {dropped}")
+    print("\n".join(notes))
     print(f"logger capacity: {cap:,.0f} samples/s = {cap / a.rate:.1f}x the loop rate "
           f"(every channel of the daemon's log, zstd)")
     print(f"realtime features: {(final or {}).get('realtime')}")

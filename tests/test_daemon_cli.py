@@ -59,6 +59,7 @@ def test_start_status_telemetry_gains_stop(daemon_env):
         seqs = [s["seq"] for s in samples]
         assert all(b - a == 10 for a, b in zip(seqs, seqs[1:]))          # 1 kHz of 10 kHz, in order
         assert set(samples[0]["pose"]) == {"X", "theta", "Z", "phi", "psi"}
+        assert _status(env)["realtime"]["telemetry_packer"] == "native (no GIL)"
 
         # a live gain change: the reference of X moves to 30 um at one sample
         r = cli(env, "gains", "set", "controller.reference.X=3e-5")

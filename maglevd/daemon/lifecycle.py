@@ -33,6 +33,7 @@ from maglevd.log.drain import LogDrain
 from maglevd.log.retention import LogLimits
 from maglevd.log.sample_log import SampleLog
 from maglevd.net.bind_check import check_bindable, check_tcp_port
+from maglevd.net import sample_packer
 from maglevd.net.control_server import ControlServer
 from maglevd.net.telemetry import TelemetryPublisher, check_endpoint
 from maglevd.rt import shared as sh
@@ -159,6 +160,9 @@ class Daemon:
         self._realtime_loop(loop, np.zeros((64, loop.layout.width)), sh.new_status(), sh.new_mailbox(bank.G_END),
                             sh.new_timing(), loop_params(self.config, 20, _rt_throttled()))
         card.close()
+        tel = self.config["telemetry"]
+        if tel["enabled"] and tel["packer"] == "native" and not self.config["foxglove"]["enabled"]:
+            sample_packer.warm_up(loop.layout, loop.state_offsets())     # the publisher's GIL-free kernel
         return time.perf_counter() - t0
 
     def _claim_host(self):
@@ -235,6 +239,7 @@ class Daemon:
             self.telemetry = TelemetryPublisher(self.context, self.config, self.ring, self.loop.layout, self.status,
                                                 self.rate, self.loop.state_offsets(),
                                                 lambda: telemetry_status(self), bridge)
+            self.features["telemetry_packer"] = "native (no GIL)" if self.telemetry.native else "python"
             self.params[sh.P_NOTIFY_FD] = self.telemetry.wake_fd       # the loop wakes it (event-driven)
             self.params[sh.P_NOTIFY_EVERY] = self.telemetry.step
         self._keep_threads_off_the_loop_cpu()

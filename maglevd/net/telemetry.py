@@ -13,13 +13,16 @@ import threading
 import time
 
 import msgpack
+import numpy as np
 import zmq
 
 from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
 from maglevd.controllers.layout import COMMON_STATE
+from maglevd.net import zmq_nogil
 
 S_REF, S_I_CMD = COMMON_STATE.offset("ref"), COMMON_STATE.offset("i_cmd")
+STATUS_PERIOD_NS = 500_000_000
 
 
 def check_endpoint(endpoint, allow_remote, what, allow_key=None):
@@ -76,9 +79,12 @@ class TelemetryPublisher(threading.Thread):
         # publisher sleeps on it instead of polling
         self.wake_fd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
         self.priority = tel["priority"]
-        self.sent = 0
-        self.dropped = 0
+        # samples packed by the GIL-free kernel unless asked otherwise, or a bridge takes dicts
+        self.native = tel["packer"] == "native" and bridge is None and zmq_nogil.load() is not None
         self._halt = threading.Event()
+        self._halt_flag = np.zeros(1, dtype=np.int64)   # the same, for the native kernel
+        self._counts = np.zeros(2, dtype=np.int64)         # sent, dropped from Python
+        self._native_counts = np.zeros(2, dtype=np.int64)  # the same, from the kernel
 
     def _sample(self, row):
         pose = row[self.layout.pose]
@@ -90,14 +96,22 @@ class TelemetryPublisher(threading.Thread):
         return sample_payload(row[0], row[1], pose, ref, row[self.layout.i], i_cmd, row[self.layout.dac] * self.dac_lsb,
                               timing[0] * 1e-3, timing[1] * 1e-3)
 
+    @property
+    def sent(self):
+        return int(self._counts[0] + self._native_counts[0])
+
+    @property
+    def dropped(self):
+        return int(self._counts[1] + self._native_counts[1])
+
     def _send(self, topic, payload):
         if self.bridge is not None:
             self.bridge.publish(topic, payload)
         try:
             self.sock.send_multipart([topic, msgpack.packb(payload)], flags=zmq.NOBLOCK)
-            self.sent += 1
+            self._counts[0] += 1
         except zmq.Again:
-            self.dropped += 1
+            self._counts[1] += 1
 
     def _raise_priority(self):
         """SCHED_FIFO at telemetry.priority for this thread (on the Python CPU, not the
@@ -111,8 +125,34 @@ class TelemetryPublisher(threading.Thread):
             pass
 
     def run(self):
-        from maglevd.rt.shared import CYCLES
         self._raise_priority()
+        (self._run_native if self.native else self._run_python)()
+        self.sock.close(0)
+        os.close(self.wake_fd)
+        if self.bridge is not None:
+            self.bridge.stop()
+
+    def _run_native(self):
+        """Samples packed and sent by a numba kernel holding no GIL (sample_packer);
+        between its returns, every 0.5 s, this thread sends the status."""
+        from hal.rt_clock import timespec
+        from maglevd.net.sample_packer import SampleTemplate, publish_samples
+        tpl = SampleTemplate(self.layout, self.dac_lsb, self.controller_offsets)
+        topic = np.frombuffer(b"maglev/sample", dtype=np.uint8).copy()
+        pollfd, buf8, ts = np.zeros(2, dtype=np.int32), np.zeros(1, dtype=np.int64), timespec()
+        sock = self.sock.underlying
+        next_seq = -1
+        while not self._halt.is_set():
+            self._send(b"maglev/status", self.status_fn())
+            until_ns = time.monotonic_ns() + STATUS_PERIOD_NS
+            next_seq = publish_samples(self.ring, self.status, self.wake_fd, sock, topic, tpl.msg, tpl.at, tpl.cols,
+                                       tpl.bank_offsets, tpl.dac_lsb_v, tpl.scratch, next_seq, self.step, until_ns,
+                                       self._halt_flag, self._native_counts, pollfd, buf8, ts)
+
+    def _run_python(self):
+        """Samples built as dicts and packed in Python: with a Foxglove bridge, which
+        takes the dicts, or where libzmq cannot be called from numba."""
+        from maglevd.rt.shared import CYCLES
         cap = self.ring.shape[0]
         next_seq = None
         next_status = 0.0
@@ -137,11 +177,9 @@ class TelemetryPublisher(threading.Thread):
             now = time.monotonic()
             if now >= next_status:
                 self._send(b"maglev/status", self.status_fn())
-                next_status = now + 0.5
-        self.sock.close(0)
-        os.close(self.wake_fd)
-        if self.bridge is not None:
-            self.bridge.stop()
+                next_status = now + STATUS_PERIOD_NS * 1e-9
 
     def stop(self):
         self._halt.set()
+        self._halt_flag[0] = 1
+        os.eventfd_write(self.wake_fd, 1)              # wake a kernel waiting in poll
