@@ -14,8 +14,6 @@ small-angle sensor geometry of paper 001 eq. 12-13.
 """
 import math
 
-from numba import njit
-
 from sim_plant.layout import (
     CUR,
     N_COIL,
@@ -65,11 +63,12 @@ from sim_plant.layout import (
     Z,
 )
 from sim_plant.magnetics import MU0_OVER_2PI, wire_pair_wrench
+from sim_plant.plant_jit import plant_jit
 
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def magnet_layout(p, k):
     """Body position (x, y) of magnet k = A, B, C, D (eq. 2.22) and its
     stabilizer and levitator channels (paper 000 §II-B)."""
@@ -83,7 +82,7 @@ def magnet_layout(p, k):
     return b2, -a, 1, 4         # D: outer track IV, I2, ID
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def stop_force(gap_excess, rate, k, c):
     """Compression-only contact force of a stop penetrated by gap_excess > 0."""
     if gap_excess <= 0.0:
@@ -92,7 +91,7 @@ def stop_force(gap_excess, rate, k, c):
     return f if f > 0.0 else 0.0
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def add_wrench(q, row, scale, fx, fz, tx, ty, tz, rx, ry, rz):
     """Add scale * (force at body offset r, torque) to the generalised force
     q[row], ordered as the pose (X, theta, Z, phi, psi)."""
@@ -103,7 +102,7 @@ def add_wrench(q, row, scale, fx, fz, tx, ty, tz, rx, ry, rz):
     q[row, PSI] += scale * (ry * fz + tx)             # T_X
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def generalized_forces(x, p, q):
     """Generalised forces on the pose (X, theta, Z, phi, psi): q[0] from the
     rubber magnets, gravity, eddy damping and stops; q[1 + ch] per ampere of
@@ -146,7 +145,7 @@ def generalized_forces(x, p, q):
     q[0, Z] -= p[P_MASS] * p[P_GRAVITY]
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def floor_acceleration(p, t):
     """Acceleration (a_x, a_z) of the floor and tracks, a sine at floor_freq."""
     w = TWO_PI * p[P_FLOOR_FREQ]
@@ -154,7 +153,7 @@ def floor_acceleration(p, t):
     return p[P_FLOOR_AMP_X] * s, p[P_FLOOR_AMP_Z] * s
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def sensor_displacements(x, p, h):
     """Paper 001 eq. 13: what the five gap sensors see, as displacements (m)."""
     a_s, b_s = p[P_SENSOR_AS], p[P_SENSOR_BS]
@@ -165,7 +164,7 @@ def sensor_displacements(x, p, h):
     h[4] = a_s * x[PHI] - b_s * x[PSI] + x[Z]
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def coil_resistance(p, ch, t):
     """R of channel ch at time t, with any drift a scenario has started."""
     dt = t - p[P_RDRIFT_T0 + ch]
@@ -174,7 +173,7 @@ def coil_resistance(p, ch, t):
     return p[P_R + ch] * (1.0 + p[P_RDRIFT + ch] * dt)
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def derivative(x, p, t, amp_in, dxdt, q):
     """dx/dt of the whole stage for amplifier input voltages amp_in (held);
     q is float64[8, 5] scratch: generalised forces per source, their total, sensor displacements."""

@@ -1,8 +1,7 @@
 """Classical fourth-order Runge-Kutta step over the stage dynamics."""
-from numba import njit
-
 from sim_plant.dynamics import derivative
 from sim_plant.layout import N_STATE
+from sim_plant.plant_jit import plant_jit
 
 # rows of the work array
 K1, K2, K3, K4, XT = 0, 1, 2, 3, 4
@@ -11,7 +10,7 @@ TINY = 1e-200
 N_FORCE_ROWS = 8     # q: passive, five coils, total, sensor displacements
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def rk4_step(x, p, t, h, amp_in, work, q):
     """Advance x by one step h with the amplifier inputs held (zero-order hold).
     work is float64[5, N_STATE] scratch, q float64[8, 5]."""

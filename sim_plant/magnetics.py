@@ -9,13 +9,13 @@ T = u x B (eq. 2.9).  With u = (0, 0, u_z) these reduce to eq. 2.10-2.12;
 here u may be tilted by the carrier's roll and pitch, so its x and y parts
 are kept.  Nothing is linearised: this is what replaces eq. 2.18-2.21.
 """
-from numba import njit
+from sim_plant.plant_jit import plant_jit
 
 MU0 = 4e-7 * 3.141592653589793
 MU0_OVER_2PI = 2e-7
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def wire_wrench(dx, dz, ux, uy, uz):
     """Force (fx, fz) and torque (tx, ty, tz) on dipole (ux, uy, uz) at offset
     (dx, dz) from a wire along Y, per unit of mu0*I/(2 pi) (eq. 2.5, 2.9-2.12)."""
@@ -33,7 +33,7 @@ def wire_wrench(dx, dz, ux, uy, uz):
     return fx, fz, tx, ty, tz
 
 
-@njit(cache=True, nogil=True)
+@plant_jit
 def wire_pair_wrench(xr, zr, ux, uy, uz, xw, zw, sign_left):
     """Wrench on a dipole at track-relative (xr, zr) from two wires at (+xw, zw)
     (current +1) and (-xw, zw) (current sign_left), per unit mu0*I/(2 pi).

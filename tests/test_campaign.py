@@ -137,21 +137,21 @@ def test_a_campaign_on_the_embedded_cluster_and_rerun_bit_exact(tmp_path):
 
 def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_path):
     spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.05, 0.1, 0.15]}, "seeds": 5},
-                      duration=1.0)                 # 20 runs of about 0.1 s wall each: time to interrupt
+                      duration=2.0)                 # 20 runs of about 0.2 s wall each: time to interrupt
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=REPO)
     p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),
                           "--workers", "1", "--batch", "1"], env=env, cwd=REPO, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while time.time() < deadline:
-        if len(finished_parts(out)) >= 2:
+        if len(finished_parts(out)) >= 1:          # parts are written at most once a second
             break
         time.sleep(0.02)
     p.send_signal(signal.SIGINT)
     err = p.communicate(timeout=120)[1]
     assert p.returncode == 130, err
     done_before = ResultStore(str(out)).done_ids()
-    assert 2 <= len(done_before) < 20, err
+    assert 1 <= len(done_before) < 20, err          # what finished before the interrupt was written
     r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "1")
     assert r.returncode == 2 and "--resume continues it" in r.stderr
     r = maglevd("campaign", "run", spec, "--out", str(out), "--workers", "1", "--resume", timeout=600)
@@ -195,7 +195,7 @@ def dask_cluster(tmp_path):
 def test_a_campaign_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_cluster):
     address, workers = dask_cluster
     spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12, 0.14]},
-                                 "seeds": 2}, duration=1.0)      # 16 runs of about 0.1 s wall: the kill lands mid-way
+                                 "seeds": 2}, duration=3.0)      # 16 runs of about 0.3 s wall: the kill lands mid-way
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=REPO)
     p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),

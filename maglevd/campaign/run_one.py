@@ -15,16 +15,30 @@ STEADY_FRACTION = 0.25          # as maglevd report: the last quarter of the run
 S_REF = COMMON_STATE.offset("ref")
 
 
-def simulate(config, duration_s):
-    """(rows, loop) of a lockstep run: every sample row in memory."""
+def simulate(config, duration_s, reuse=False):
+    """(rows, loop) of a lockstep run: every sample row in memory.  reuse: write
+    into this process's one reused buffer (valid until the next reuse call), so a
+    campaign does not page-fault a fresh ~9 MB array in for every run."""
     rate = config["loop"]["rate_hz"]
     n = int(round(duration_s * rate))
     card = make_card(config)
     card.open()
     loop = make_loop(config, card)
-    rows = np.zeros((n, loop.layout.width))
+    rows = _reused_rows(n, loop.layout.width) if reuse else np.zeros((n, loop.layout.width))
     loop.entry.run_lockstep(card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, 0, rows)
     return rows, loop
+
+
+_rows_buffer = np.zeros(0)
+
+
+def _reused_rows(n, width):
+    """n x width rows out of one buffer kept for the process (grown when needed);
+    every row is overwritten by the run."""
+    global _rows_buffer
+    if _rows_buffer.size < n * width:
+        _rows_buffer = np.zeros(n * width)
+    return _rows_buffer[:n * width].reshape(n, width)
 
 
 def reference_columns(rows, loop, config):
@@ -65,7 +79,7 @@ def run_config(config, duration_s):
     `invalid` set, never an exception."""
     t0 = time.perf_counter()
     try:
-        rows, loop = simulate(config, duration_s)
+        rows, loop = simulate(config, duration_s, reuse=True)
     except (ValueError, ArithmeticError) as e:
         return {"invalid": f"the simulated stage: {e}", "wall_s": time.perf_counter() - t0}
     row = metrics_row(rows, loop, config)

@@ -10,10 +10,13 @@ running task never starves the worker's heartbeat.
 """
 import os
 import socket
+import time
 
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
 from maglevd.campaign.limits import meets
+
+FLUSH_S = 1.0           # finished rows are written as one Parquet part at most this often
 
 
 class WarmUp(WorkerPlugin):
@@ -50,7 +53,8 @@ def run_batch(batch, duration_s, log_dir, keep, limits):
     return rows
 
 
-def _warm_configs(runs):
+def warm_configs(runs):
+    """One config per distinct controller among the runs: what WarmUp compiles."""
     seen, out = set(), []
     for r in runs:
         if r.config is not None and r.config["controller"]["type"] not in seen:
@@ -88,19 +92,23 @@ def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resum
     log_dir = os.path.join(store.dir, "logs") if keep else ""
     if log_dir:
         os.makedirs(log_dir, exist_ok=True)
-    client.register_plugin(WarmUp(_warm_configs(valid)))
+    client.register_plugin(WarmUp(warm_configs(valid)))
     batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
     futures = [client.submit(run_batch, [(r.run_id, r.seed, r.params, r.config) for r in b], camp.duration_s,
                              log_dir, keep, camp.limits, retries=retries, pure=False) for b in batches]
     n_done, n_failed = len(done_ids) + len(invalid), len(invalid)
     if on_rows:
         on_rows(n_done, n_failed)
+    pending, flushed_at = [], time.monotonic()
     try:
         for fut in as_completed(futures):
             rows = fut.result()
             for row in rows:
                 row.update(tags[row["run_id"]])
-            store.write(rows)
+            pending += rows
+            if time.monotonic() - flushed_at >= FLUSH_S:     # one Parquet part a second, not one a batch
+                store.write(pending)
+                pending, flushed_at = [], time.monotonic()
             n_done += len(rows)
             n_failed += sum(1 for row in rows if row["invalid"] or (camp.limits and not meets(camp.limits, row)))
             if on_rows:
@@ -109,6 +117,8 @@ def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resum
         for fut in futures:
             fut.cancel()
         raise
+    finally:
+        store.write(pending)                                # finished rows are never lost, interrupted or not
     return n_done, n_failed, len(invalid)
 
 
