@@ -9,6 +9,7 @@ maglevd/controllers/default_gains.py that maglevd/controllers/schema.py reads.
     python scripts/design_gains.py [--f-pid 60] [--zeta 1.0] [--beta 0.3]
     python scripts/design_gains.py --write     # regenerate default_gains.py
     python scripts/design_gains.py --check     # exit 1 if it is out of date
+    python scripts/design_gains.py --analyse   # margins, bandwidth, noise at rest of the shipped designs
 
 PID (paper 001, pole placement): for m y'' = k y + g u with
 u = kp e + ki int(e) + kd e', the closed loop is placed at
@@ -88,6 +89,19 @@ def naive_models(config, accel_per_pose, accel_per_amp):
     return [(a_h[j, j], b_h[j, PAIRING[j]]) for j in range(5)]
 
 
+def pose_noise(config):
+    """rms noise of each pose coordinate from the gaps' (plant.sensor_noise, all five
+    sensors alike and independent) through pose_from_gaps (paper 001 eq. 11-13)."""
+    from maglevd.rt.kinematics import pose_from_gaps
+    geo = geometry(config["kinematics"])
+    g = np.zeros((5, 5))
+    for k in range(5):
+        h = np.zeros(5)
+        h[k] = 1.0
+        pose_from_gaps(h, geo, g[:, k])
+    return [float(v) for v in config["plant"]["sensor_noise"] * np.sqrt((g ** 2).sum(axis=1))]
+
+
 def design(config, f_pid_hz, zeta, beta):
     """Everything the script prints or writes, unrounded, as a dict."""
     inertia, kq, b_amp, b_u, derived = modal_model(config)
@@ -115,6 +129,9 @@ def design(config, f_pid_hz, zeta, beta):
         "pid": [[float(gg[j]) for gg in gains] for j in range(3)],
         "naive": [[float(gg[j]) for gg in ng] for j in range(3)],
         "adaptive_initial": initial,
+        "observer_accel_per_pose": [float(v) for v in np.diag(kq)],
+        "observer_accel_per_u": [float(v) for v in np.diag(b_u)],
+        "pose_noise": pose_noise(config),
     }
 
 
@@ -214,6 +231,11 @@ NAIVE_KP, NAIVE_KI, NAIVE_KD
                   naive partition: one loop per sensor h1..h5 on its nearest
                   coil (h1->I1, h2->ID, h3->I2, h4->IA, h5->IC); kp A/m,
                   ki A/(m s), kd A s/m
+OBSERVER_ACCEL_PER_POSE, OBSERVER_ACCEL_PER_U
+                  the rate observer's modal model y'' = a y + b u (a = k/m in
+                  1/s^2, b = g/m in m/s^2 or rad/s^2 per modal A), X theta Z phi psi
+POSE_NOISE        rms noise of each pose coordinate (m, rad) from plant.sensor_noise
+                  through the sensor geometry: the observer's measurement noise
 ADAPTIVE_INITIAL  initial estimates of the adaptive laws (paper 000) = the
                   nominal model, per modal ampere; units and meaning per key
                   below (m modal mass or inertia, k stiffness, g input gain
@@ -234,6 +256,10 @@ NAIVE_KP = {_list(d["naive"][0], GAIN_DIGITS)}
 NAIVE_KI = {_list(d["naive"][1], GAIN_DIGITS)}
 NAIVE_KD = {_list(d["naive"][2], GAIN_DIGITS)}
 
+OBSERVER_ACCEL_PER_POSE = {_list(d["observer_accel_per_pose"], GAIN_DIGITS)}
+OBSERVER_ACCEL_PER_U = {_list(d["observer_accel_per_u"], GAIN_DIGITS)}
+POSE_NOISE = {_list(d["pose_noise"], GAIN_DIGITS)}
+
 ADAPTIVE_INITIAL = {{
 ''' + "\n".join(entries) + "\n}\n"
 
@@ -241,6 +267,27 @@ ADAPTIVE_INITIAL = {{
 def generate(f_pid_hz=DEFAULT_DESIGN["f_pid_hz"], zeta=DEFAULT_DESIGN["zeta"], beta=DEFAULT_DESIGN["beta"]):
     """The text of the generated module for these design options."""
     return render_module(design(defaults(), f_pid_hz, zeta, beta))
+
+
+def print_analysis(config, label):
+    """The linear-model figures of the config's kinematic PID (maglevd.design.modal_loop):
+    per DOF the margins broken at the plant input, the -3 dB bandwidth and the rms
+    modal command from the sensor noise; per coil the predicted rms amplifier volts at rest."""
+    import warnings
+    from maglevd.design.modal_loop import pid_design_figures
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loops, volts = pid_design_figures(config)
+    c = config["controller"]
+    rates = (f"observer {c['observer']['bandwidth_hz'][0]:g} Hz" if c["rates"] == "observer"
+             else f"velocity filter {c['velocity_filter']['frequency_hz']:g} Hz")
+    print(f"# {label}: pid kinematic, rates from the {rates}; linear model, one loop at a time")
+    print(f"#   {'DOF':6s} {'GM up dB':>9s} {'GM down dB':>11s} {'PM deg':>7s} {'-3 dB Hz':>9s} {'rms u A':>8s}")
+    for name, f in zip(L.DOF_NAMES, loops):
+        print(f"#   {name:6s} {f['gm_up_db']:9.1f} {f['gm_down_db']:11.1f} {f['pm_deg']:7.1f} {f['bandwidth_hz']:9.1f} "
+              f"{f['rms_command']:8.4f}{'' if f['stable'] else '  UNSTABLE'}")
+    print("#   predicted rms amplifier input at rest, V: "
+          + ", ".join(f"{n} {v:.2f}" for n, v in zip(L.COIL_NAMES, volts)))
 
 
 def main(argv=None):
@@ -254,6 +301,9 @@ def main(argv=None):
     mode.add_argument("--check", action="store_true",
                       help=f"print nothing; exit 1 if {OUTPUT} differs from what --write would write")
     ap.add_argument("--output", default=os.path.join(REPO, OUTPUT), help="generated module path")
+    ap.add_argument("--analyse", action="store_true",
+                    help="print the margins, bandwidth and predicted noise at rest of the default designs "
+                         "(python-control, maglevd.design.modal_loop)")
     a = ap.parse_args(argv)
     d = design(defaults(), a.f_pid, a.zeta, a.beta)
     text = render_module(d)
@@ -270,6 +320,13 @@ def main(argv=None):
                                                    "committed", "generated"))
         return 1
     sys.stdout.write(render_yaml(d))
+    if a.analyse:
+        from maglevd.config.loader import load
+        config = defaults()
+        config["controller"]["rates"] = "filter"
+        print_analysis(config, "defaults with the round-one velocity filter")
+        print_analysis(defaults(), "defaults")
+        print_analysis(load(os.path.join(REPO, "configs", "pid_fast.yaml")), "configs/pid_fast.yaml")
     if a.write:
         with open(a.output, "w", encoding="utf-8") as f:
             f.write(text)

@@ -37,8 +37,14 @@ PAPER001_BW = (53.15, 50.93, 46.95, 53.63, 41.38)   # Hz, kinematic partition, 2
 # (label, a config whose controller section is used, overrides); the scenario is configs/table2.yaml
 CONTROLLERS = [
     ("adaptive", None, {"controller.type": "adaptive"}),
+    ("adaptive, observer", None, {"controller.type": "adaptive", "controller.rates": "observer"}),
     ("adaptive, paper gains", "configs/paper000.yaml", {}),
     ("pid kinematic", None, {"controller.type": "pid", "controller.partition": "kinematic"}),
+    ("pid kinematic, observer", None, {"controller.type": "pid", "controller.partition": "kinematic",
+                                       "controller.rates": "observer"}),
+    ("pid kinematic, estimated pose", None, {"controller.type": "pid", "controller.partition": "kinematic",
+                                             "controller.rates": "observer", "controller.observer.pose": "estimated"}),
+    ("pid fast", "configs/pid_fast.yaml", {}),
     ("pid kinematic 100 Hz", "configs/pid_100hz.yaml", {}),
     ("pid naive", None, {"controller.type": "pid", "controller.partition": "naive"}),
 ]

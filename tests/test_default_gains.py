@@ -13,7 +13,8 @@ import pytest
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(REPO, "scripts", "design_gains.py")
 GENERATED = os.path.join(REPO, "maglevd", "controllers", "default_gains.py")
-NAMES = ("NOMINAL_R", "NOMINAL_L", "PID_KP", "PID_KI", "PID_KD", "NAIVE_KP", "NAIVE_KI", "NAIVE_KD")
+NAMES = ("NOMINAL_R", "NOMINAL_L", "PID_KP", "PID_KI", "PID_KD", "NAIVE_KP", "NAIVE_KI", "NAIVE_KD",
+         "OBSERVER_ACCEL_PER_POSE", "OBSERVER_ACCEL_PER_U", "POSE_NOISE")
 
 
 @pytest.fixture(scope="module")
@@ -95,3 +96,6 @@ def test_schema_defaults_are_the_generated_values():
         for k in ("kp", "ki", "kd"):
             assert c["pid"][part][k] == getattr(g, f"{prefix}_{k.upper()}"), (part, k)
     assert c["adaptive"]["initial"] == g.ADAPTIVE_INITIAL
+    assert c["observer"]["accel_per_pose"] == g.OBSERVER_ACCEL_PER_POSE
+    assert c["observer"]["accel_per_u"] == g.OBSERVER_ACCEL_PER_U
+    assert c["observer"]["pose_noise"] == g.POSE_NOISE

@@ -28,6 +28,11 @@ NAIVE_KP, NAIVE_KI, NAIVE_KD
                   naive partition: one loop per sensor h1..h5 on its nearest
                   coil (h1->I1, h2->ID, h3->I2, h4->IA, h5->IC); kp A/m,
                   ki A/(m s), kd A s/m
+OBSERVER_ACCEL_PER_POSE, OBSERVER_ACCEL_PER_U
+                  the rate observer's modal model y'' = a y + b u (a = k/m in
+                  1/s^2, b = g/m in m/s^2 or rad/s^2 per modal A), X theta Z phi psi
+POSE_NOISE        rms noise of each pose coordinate (m, rad) from plant.sensor_noise
+                  through the sensor geometry: the observer's measurement noise
 ADAPTIVE_INITIAL  initial estimates of the adaptive laws (paper 000) = the
                   nominal model, per modal ampere; units and meaning per key
                   below (m modal mass or inertia, k stiffness, g input gain
@@ -47,6 +52,10 @@ PID_KD = [36.938, 5.7921, 1450.0, 69.156, 146.94]
 NAIVE_KP = [7029.3, 1.5334e+05, 7029.3, 1.1897e+05, 1.238e+05]
 NAIVE_KI = [4.9525e+05, 1.0892e+07, 4.9525e+05, 8.4415e+06, 8.7847e+06]
 NAIVE_KD = [26.716, 587.59, 26.716, 455.37, 473.89]
+
+OBSERVER_ACCEL_PER_POSE = [1077.8, 412.41, -1077.8, -1155.3, -616.61]
+OBSERVER_ACCEL_PER_U = [23.474, 149.7, 0.598, 12.538, 5.901]
+POSE_NOISE = [3.5355e-07, 5.8926e-06, 3.0619e-07, 4.3741e-06, 5.8926e-06]
 
 ADAPTIVE_INITIAL = {
     "a11":     45.916,      # A/m, X: k/g

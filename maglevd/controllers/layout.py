@@ -15,6 +15,12 @@ COMMON_GAINS = ArrayLayout([
     ("ref", 5),                 # reference pose (m, rad)
     ("exc", 7),                 # excitation: dof, kind, amplitude, f0, f1, start, duration
     ("ref_rate", 5),            # m/s, rad/s: the reference follows a change at most this fast; 0 = a step
+    ("rates", 1),               # pose rates from: 0 the velocity filter, 1 the observer (rate_observer)
+    ("obs_ad", 45),             # observer: discrete model per DOF (3x3, row-major)
+    ("obs_bd", 15),             # observer: input column per DOF (per measured modal A)
+    ("obs_l", 15),              # observer: steady-state Kalman gain per DOF
+    ("obs_ff", 5),              # observer: load feedforward -d/b per DOF, 1/b (modal A per m/s^2); 0 = off
+    ("alloc_w", 5),             # allocation weights per modal DOF; all 0 = clip each coil alone (allocation)
 ])
 
 # state every current-commanding controller has
@@ -26,4 +32,5 @@ COMMON_STATE = ArrayLayout([
     ("i_cmd", 5),               # coil current commands (A)
     ("cur_int", 5),             # current loop integrators (V)
     ("started", 1),             # 1 once the filters are initialised
+    ("obs", 15),                # observer estimates per DOF: pose, rate, acceleration bias
 ])

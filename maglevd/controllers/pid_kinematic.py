@@ -6,29 +6,42 @@ u1..u5 (paper 000 eq. 3.1-3.2), which the kinematics decouple.
 """
 from numba import njit
 
+from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import pid_update
-from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal
+from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
 GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
-                             ("bang_level", 5)])
+                             ("bang_level", 5), ("estimated_pose", 1)])
 STATE = COMMON_STATE.extend([("integrator", 5)])
 G_KP, G_KI, G_KD, G_ZMAX = GAINS.offset("kp"), GAINS.offset("ki"), GAINS.offset("kd"), GAINS.offset("z_max")
 G_BANG_T, G_BANG_L = GAINS.offset("bang_threshold"), GAINS.offset("bang_level")
+G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the error from the observer's pose (rate_observer)
 S_INTEGRATOR = STATE.offset("integrator")
 G_DT = COMMON_GAINS.offset("dt")
 
 
 @njit(cache=True, nogil=True)
 def step(t, pose, coil_currents, gains, state, amp_volts):
-    begin(t, pose, gains, state)
+    begin(t, pose, coil_currents, gains, state)
     dt = gains[G_DT]
+    estimated = gains[G_EST_POSE] == 1.0
     for d in range(5):
-        e = state[S_REF + d] - pose[d]
+        y = state[S_OBS + 3 * d] if estimated else pose[d]
+        e = state[S_REF + d] - y
         state[S_U + d] = pid_update(e, -state[S_VEL + d], gains[G_KP + d], gains[G_KI + d], gains[G_KD + d],
                                     gains[G_ZMAX + d], dt, state, S_INTEGRATOR + d, gains[G_BANG_T + d],
                                     gains[G_BANG_L + d])
+    load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
+    # anti-windup through the allocation: where the coils could not deliver the
+    # command, this sample's integration is undone if it pushed further that way
+    for d in range(5):
+        excess = state[S_U + d] - modal_component(state[S_I_CMD:S_I_CMD + 5], d)
+        e = state[S_REF + d] - (state[S_OBS + 3 * d] if estimated else pose[d])
+        bang = gains[G_BANG_T + d] > 0.0 and abs(e) > gains[G_BANG_T + d]    # it did not integrate
+        if not bang and abs(excess) > 1e-9 and excess * e > 0.0:
+            state[S_INTEGRATOR + d] -= gains[G_KI + d] * e * dt
 
 
 @njit(cache=True, nogil=True)
@@ -45,6 +58,8 @@ def fill_gains(config, gains):
     pid = config["controller"]["pid"]["kinematic"]
     for name in ("kp", "ki", "kd", "z_max"):
         gains[GAINS.slice(name)] = pid[name]
+    c = config["controller"]
+    gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and c["observer"]["pose"] == "estimated" else 0.0
     bang = config["controller"]["pid"]["bang_bang"]
     if bang["enabled"]:
         gains[GAINS.slice("bang_threshold")] = bang["threshold"]

@@ -26,7 +26,7 @@ G_DT = COMMON_GAINS.offset("dt")
 
 @njit(cache=True, nogil=True)
 def step(t, pose, coil_currents, gains, state, amp_volts):
-    begin(t, pose, gains, state)
+    begin(t, pose, coil_currents, gains, state)
     geo = gains[G_GEOMETRY:G_GEOMETRY + 2]
     h, h_ref, h_dot = state[S_H:S_H + 5], state[S_H_REF:S_H_REF + 5], state[S_H_DOT:S_H_DOT + 5]
     gaps_from_pose(pose, geo, h)                     # back to what each sensor reads

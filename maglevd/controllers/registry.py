@@ -39,6 +39,17 @@ def _fill_common(config, gains):
     g("i_max")[:] = cl["current_limit"]
     g("ref")[:] = [c["reference"][n] for n in DOF_NAMES]
     g("ref_rate")[:] = [c["reference_rate"][n] for n in DOF_NAMES]
+    if c["rates"] == "observer":
+        from maglevd.controllers.rate_observer import observer_gains
+        o = c["observer"]
+        ad, bd, gain = observer_gains(o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], o["bandwidth_hz"],
+                                      o["bias_hz"], 1.0 / config["loop"]["rate_hz"])
+        g("rates")[:] = 1.0
+        if o["load_feedforward"]:            # the vertical DOFs, which carry the static load
+            g("obs_ff")[2:5] = [1.0 / b for b in o["accel_per_u"][2:5]]
+        g("obs_ad")[:], g("obs_bd")[:], g("obs_l")[:] = ad.ravel(), bd.ravel(), gain.ravel()
+    if c["allocation"]["enabled"]:
+        g("alloc_w")[:] = c["allocation"]["weights"]
     exc = c["excitation"]
     dof = -1 if exc["dof"] == "none" else DOF_NAMES.index(exc["dof"])
     g("exc")[:] = (dof, 1 if exc["kind"] == "chirp" else 2, exc["amplitude"], exc["f0_hz"], exc["f1_hz"],

@@ -12,9 +12,12 @@ from maglevd.controllers.default_gains import (
                                                NAIVE_KP,
                                                NOMINAL_L,
                                                NOMINAL_R,
+                                               OBSERVER_ACCEL_PER_POSE,
+                                               OBSERVER_ACCEL_PER_U,
                                                PID_KD,
                                                PID_KI,
                                                PID_KP,
+                                               POSE_NOISE,
 )
 from maglevd.controllers.table import choices
 
@@ -31,6 +34,33 @@ SECTIONS = {
         "type": Param("none", "str", "", "controller kernel", choices=choices("type")),
         "partition": Param("kinematic", "str", "", "pid: modal loops (kinematic) or sensor-nearest-coil loops "
                            "(naive), paper 001", choices=choices("partition")),
+        "rates": Param("observer", "str", "", "pose rates from the velocity filter (a filtered derivative, "
+                       "model-free) or the observer (steady-state Kalman filter on the modal model and the "
+                       "measured coil currents, rate_observer.py)", choices=("filter", "observer")),
+        "observer": {
+            "bandwidth_hz": Param([150.0] * 5, "floats", "Hz", "estimator poles per DOF: the noise-versus-lag "
+                                  "trade (sets the white-acceleration process noise)", length=5, gt=0.0),
+            "pose": Param("estimated", "str", "", "pid kinematic: its error from the measured pose, or from the "
+                          "observer's estimate (less noise, more lag: what a fast design needs)",
+                          choices=("measured", "estimated")),
+            "load_feedforward": Param(True, "bool", "", "cancel the static load the bias estimate has learnt "
+                                      "(Z, phi, psi; -d/b added to the modal command) for pid and adaptive"),
+            "bias_hz": Param([40.0] * 5, "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
+                             "offsets, model error) follows", length=5, gt=0.0),
+            "accel_per_pose": Param(OBSERVER_ACCEL_PER_POSE, "floats", "1/s^2", "model a = k/m per DOF "
+                                    "(design_gains.py)", length=5),
+            "accel_per_u": Param(OBSERVER_ACCEL_PER_U, "floats", "per modal A", "model b = g/m per DOF "
+                                 "(design_gains.py)", length=5),
+            "pose_noise": Param(POSE_NOISE, "floats", "m, rad", "rms pose noise per sample (sensor noise "
+                                "through the geometry)", length=5, gt=0.0),
+        },
+        "allocation": {
+            "enabled": Param(True, "bool", "", "when a coil reaches its limit, the others of its block take over "
+                             "what they can of the modal command, by priority (allocation.py); false: clip each "
+                             "coil alone"),
+            "weights": Param([10.0, 1.0, 100.0, 10.0, 1.0], "floats", "", "priority of X theta Z phi psi "
+                             "within each block (lateral X theta, vertical Z phi psi)", length=5, gt=0.0),
+        },
         "velocity_filter": {
             "frequency_hz": _pos(500.0, "Hz", "natural frequency of the pose-rate filter (1 kHz passes so much "
                                  "sensor noise that the amplifiers sit at the clamp: 3x the DAC rms)"),

@@ -1,14 +1,18 @@
 """The stages every current-commanding controller shares, around its own law:
 
-    begin:   reference (maglevd.controllers.reference) and pose rates (velocity_filter)
-    finish:  modal command u -> coil currents (eq. 3.1-3.2 inverse) -> limits ->
+    begin:   reference (maglevd.controllers.reference) and pose rates (velocity_filter,
+             or rate_observer on the pose and the measured coil currents)
+    finish:  modal command u -> coil currents (eq. 3.1-3.2 inverse) within the
+             coils' limits (allocation) ->
              current loops (current_loop) -> amplifier volts
 """
 from numba import njit
 
+from maglevd.controllers.allocation import allocate
 from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.layout import COMMON_GAINS as G
 from maglevd.controllers.layout import COMMON_STATE as S
+from maglevd.controllers.rate_observer import observer_step
 from maglevd.controllers.reference import reference
 from maglevd.controllers.velocity_filter import velocity_step
 from maglevd.rt.kinematics import currents_from_modal
@@ -16,18 +20,27 @@ from maglevd.rt.kinematics import currents_from_modal
 G_DT, G_VEL_W, G_VEL_ZETA = G.offset("dt"), G.offset("vel_w"), G.offset("vel_zeta")
 G_CUR_KP, G_CUR_KI, G_CUR_FF = G.offset("cur_kp"), G.offset("cur_ki"), G.offset("cur_ff")
 G_V_CLAMP, G_I_MAX, G_REF, G_EXC = G.offset("v_clamp"), G.offset("i_max"), G.offset("ref"), G.offset("exc")
-G_REF_RATE = G.offset("ref_rate")
+G_REF_RATE, G_RATES = G.offset("ref_rate"), G.offset("rates")
+G_OBS_AD, G_OBS_BD, G_OBS_L = G.offset("obs_ad"), G.offset("obs_bd"), G.offset("obs_l")
+G_ALLOC_W, G_OBS_FF = G.offset("alloc_w"), G.offset("obs_ff")
 S_POSE_F, S_VEL, S_REF, S_U = S.offset("pose_f"), S.offset("vel"), S.offset("ref"), S.offset("u")
 S_I_CMD, S_CUR_INT, S_STARTED = S.offset("i_cmd"), S.offset("cur_int"), S.offset("started")
+S_OBS = S.offset("obs")
 
 
 @njit(cache=True, nogil=True)
-def begin(t, pose, gains, state):
-    """Reference and pose-rate estimate for this sample, into the state."""
+def begin(t, pose, coil_currents, gains, state):
+    """Reference and pose-rate estimate for this sample, into the state: from the
+    velocity filter, or from the observer on pose and measured currents."""
+    started = state[S_STARTED] != 0.0
     reference(t, gains[G_REF:G_REF + 5], gains[G_EXC:G_EXC + 7], state[S_REF:S_REF + 5],
-              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_DT], state[S_STARTED] != 0.0)
-    velocity_step(pose, gains[G_VEL_W], gains[G_VEL_ZETA], gains[G_DT], state, S_POSE_F, S_VEL,
-                  state[S_STARTED] != 0.0)
+              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_DT], started)
+    if gains[G_RATES] == 1.0:
+        observer_step(pose, coil_currents, gains[G_OBS_AD:G_OBS_AD + 45], gains[G_OBS_BD:G_OBS_BD + 15],
+                      gains[G_OBS_L:G_OBS_L + 15], state[S_OBS:S_OBS + 15],
+                      state[S_VEL:S_VEL + 5], started)
+    else:
+        velocity_step(pose, gains[G_VEL_W], gains[G_VEL_ZETA], gains[G_DT], state, S_POSE_F, S_VEL, started)
     state[S_STARTED] = 1.0
 
 
@@ -46,7 +59,20 @@ def finish_currents(coil_currents, gains, state, amp_volts):
 
 
 @njit(cache=True, nogil=True)
+def load_feedforward(gains, state):
+    """Add -d_hat / b to the modal command: the static load (a payload, an offset
+    force) the observer's acceleration bias has learnt, cancelled directly rather
+    than waiting for an integrator or an adaptive estimate to wind up."""
+    for d in range(5):
+        state[S_U + d] -= gains[G_OBS_FF + d] * state[S_OBS + 3 * d + 2]
+
+
+@njit(cache=True, nogil=True)
 def finish_modal(coil_currents, gains, state, amp_volts):
-    """From the modal command u in the state to amplifier volts."""
+    """From the modal command u in the state to amplifier volts: the currents
+    allocated within the coils' limits (allocation), or each coil clipped alone."""
     currents_from_modal(state[S_U:S_U + 5], state[S_I_CMD:S_I_CMD + 5])
+    if gains[G_ALLOC_W + 2] > 0.0:
+        allocate(state[S_U:S_U + 5], gains[G_I_MAX:G_I_MAX + 5], gains[G_ALLOC_W:G_ALLOC_W + 5],
+                 state[S_I_CMD:S_I_CMD + 5])
     finish_currents(coil_currents, gains, state, amp_volts)

@@ -1,0 +1,18 @@
+# The fast kinematic PID: >= 100 Hz closed-loop bandwidth on every DOF within the at-rest noise budget.
+# Gains: python scripts/design_gains.py --f-pid 90 --zeta 0.7 (pole placement on the linearised stage);
+# the error and the rates both from the observer (controller.observer.pose: estimated) at 100 Hz, which is
+# what keeps the noise down: see README, "Quiet at rest".
+loop:
+  rate_hz: 20000
+controller:
+  type: pid
+  partition: kinematic
+  rates: observer
+  observer:
+    pose: estimated
+    bandwidth_hz: [100, 100, 100, 100, 100]
+  pid:
+    kinematic:
+      kp: [19390, 3036, 7.5753e+05, 36124, 76845]
+      ki: [2.311e+06, 3.6238e+05, 9.0716e+07, 4.3267e+06, 9.1931e+06]
+      kd: [40.953, 6.4217, 1607.6, 76.673, 162.91]

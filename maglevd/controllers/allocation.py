@@ -1,0 +1,102 @@
+"""Current allocation: modal command u -> coil currents within each coil's limit.
+
+Unconstrained, I = T^-1 u (paper 000 eq. 3.1-3.2 inverted).  The map is square
+(five coils, five modes), so when a coil reaches its limit some DOF has to
+give.  Clipping that coil alone would shift every mode it serves at once: IA
+serves Z, phi and psi.  Instead each block -- lateral (I1, I2 <- u1 X,
+u2 theta), vertical (IA, IC, ID <- u3 Z, u4 phi, u5 psi) -- is a small
+weighted least-squares problem.  A coil past its limit is fixed there, the
+worst first, and the block's other coils are solved again to deliver as
+much of the command as they can, in the priority of `allocation.weights`
+(by default Z, the load, before phi before psi; X before theta), until none
+is past its limit (an active set, at most one pass per coil).  The modal
+command achieved, u_ach = T I, is what the controllers' anti-windup compares
+their command with.
+"""
+from numba import njit
+
+# u = T I (maglevd.rt.kinematics.modal_from_currents), per block: rows modes, columns coils
+LATERAL_T = ((1.0, 1.0), (-1.0, 1.0))                               # u1, u2 <- I1, I2
+VERTICAL_T = ((2.0, 1.0, 1.0), (0.0, 1.0, -1.0), (2.0, -1.0, -1.0))  # u3, u4, u5 <- IA, IC, ID
+
+
+@njit(cache=True, nogil=True)
+def modal_component(currents, d):
+    """u_d = (T I)_d: the modal command the currents deliver on DOF d."""
+    if d == 0:
+        return currents[0] + currents[1]
+    if d == 1:
+        return currents[1] - currents[0]
+    if d == 2:
+        return 2.0 * currents[2] + currents[3] + currents[4]
+    if d == 3:
+        return currents[3] - currents[4]
+    return 2.0 * currents[2] - currents[3] - currents[4]
+
+
+@njit(cache=True, nogil=True)
+def _t(block, m, c):
+    return LATERAL_T[m][c] if block == 0 else VERTICAL_T[m][c]
+
+
+@njit(cache=True, nogil=True)
+def _solve_block(block, u, w, currents, fixed, first_mode, first_coil, n):
+    """Weighted least squares for the block's free coils, the fixed ones (bit c of
+    the mask `fixed` for coil c) held."""
+    free_a, free_b, n_free = -1, -1, 0
+    for c in range(n):
+        if not (fixed >> (first_coil + c)) & 1:
+            if n_free == 0:
+                free_a = c
+            else:
+                free_b = c
+            n_free += 1
+    if n_free == 0 or n_free == n:
+        return
+    # residual command once the fixed coils' share is taken out
+    maa = mab = mbb = ra = rb = 0.0
+    for m in range(n):
+        r = u[first_mode + m]
+        for c in range(n):
+            if (fixed >> (first_coil + c)) & 1:
+                r -= _t(block, m, c) * currents[first_coil + c]
+        wm = w[first_mode + m]
+        ta = _t(block, m, free_a)
+        maa += wm * ta * ta
+        ra += wm * ta * r
+        if n_free == 2:
+            tb = _t(block, m, free_b)
+            mab += wm * ta * tb
+            mbb += wm * tb * tb
+            rb += wm * tb * r
+    if n_free == 1:
+        currents[first_coil + free_a] = ra / maa
+    else:
+        det = maa * mbb - mab * mab
+        currents[first_coil + free_a] = (mbb * ra - mab * rb) / det
+        currents[first_coil + free_b] = (maa * rb - mab * ra) / det
+
+
+@njit(cache=True, nogil=True)
+def allocate(u, i_max, weights, currents):
+    """Coil currents for modal command u (5) within +-i_max (5), in place into
+    currents (5), which holds T^-1 u on entry.  Returns the number of coils held
+    at their limit."""
+    n_fixed = 0
+    fixed = 0                                   # bit c: coil c held at its limit
+    for block in range(2):
+        first_coil, first_mode, n = (0, 0, 2) if block == 0 else (2, 2, 3)
+        for _ in range(n):
+            worst, excess = -1, 0.0
+            for c in range(first_coil, first_coil + n):
+                if not (fixed >> c) & 1:
+                    e = abs(currents[c]) - i_max[c]
+                    if e > excess:
+                        worst, excess = c, e
+            if worst < 0:
+                break
+            currents[worst] = i_max[worst] if currents[worst] > 0.0 else -i_max[worst]
+            fixed |= 1 << worst
+            n_fixed += 1
+            _solve_block(block, u, weights, currents, fixed, first_mode, first_coil, n)
+    return n_fixed

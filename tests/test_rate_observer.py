@@ -1,0 +1,115 @@
+"""The rate observer (maglevd/controllers/rate_observer.py): kernel equality, its
+rates against the simulator's truth beside the velocity filter's, the payload as
+an acceleration bias, and the adaptive law's estimates with it."""
+import numpy as np
+import pytest
+
+from maglevd.config.loader import defaults, load
+from maglevd.controllers import adaptive
+from maglevd.controllers.adaptive_law import EST_DB, N_EST
+from maglevd.controllers.layout import COMMON_STATE
+from maglevd.controllers.rate_observer import discrete_model, observer_gains, observer_step
+from tests.conftest import REPO, run_rows
+
+S_VEL, S_OBS = COMMON_STATE.offset("vel"), COMMON_STATE.offset("obs")
+
+
+def gains_for(config):
+    o = config["controller"]["observer"]
+    return observer_gains(o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], o["bandwidth_hz"], o["bias_hz"],
+                          1.0 / config["loop"]["rate_hz"])
+
+
+def test_compiled_and_plain_python_give_the_same_numbers():
+    ad, bd, gain = (a.ravel() for a in gains_for(defaults()))
+    out = []
+    for fn in (observer_step, observer_step.py_func):
+        rng = np.random.default_rng(3)
+        est, rates = np.zeros(15), np.zeros(5)
+        trace = []
+        for k in range(200):
+            pose, currents = rng.normal(size=5) * 1e-5, rng.normal(size=5) * 0.1
+            fn(pose, currents, ad, bd, gain, est, rates, k > 0)
+            trace.append(np.concatenate([est, rates]))
+        out.append(np.array(trace))
+    assert np.array_equal(out[0], out[1])
+    assert np.abs(out[0][:, 15:]).max() > 0
+
+
+def test_the_discrete_model_is_the_continuous_one_over_one_period():
+    a, b, dt = -1000.0, 0.6, 5e-5
+    ad, bd = discrete_model(a, b, dt)
+    # y'' = a y from y = 1 at rest: y(dt) = cos(sqrt(-a) dt)
+    assert ad[0, 0] == pytest.approx(np.cos(np.sqrt(-a) * dt), rel=1e-12)
+    assert bd[1] == pytest.approx(b * np.sin(np.sqrt(-a) * dt) / np.sqrt(-a), rel=1e-9)
+    # the bias enters as an acceleration: its effect on the rate over dt is about dt
+    assert ad[1, 2] == pytest.approx(dt, rel=1e-6)
+
+
+def test_the_filter_is_stable_and_its_poles_sit_near_the_bandwidth():
+    config = defaults()
+    ad, bd, gain = gains_for(config)
+    for j in range(5):
+        a = ad[j].reshape(3, 3)
+        closed = a - np.outer(gain[j], [1.0, 0.0, 0.0]) @ a          # x+ = (I - L C) A x
+        z = np.linalg.eigvals(closed)
+        assert np.abs(z).max() < 1.0
+        w = np.abs(np.log(z)) * config["loop"]["rate_hz"] / (2 * np.pi)   # Hz
+        assert w.max() == pytest.approx(config["controller"]["observer"]["bandwidth_hz"][j], rel=0.6)
+
+
+def _rate_error_rms(rates, payload=0.0, n=20000):
+    config = load(f"{REPO}/configs/default.yaml", ["controller.type=pid", f"controller.rates={rates}",
+                                                    f"plant.payload_mass={payload}"])
+    rows, loop = run_rows(config, n)
+    tail = rows[n // 2:]
+    off = loop.logged[0].offset
+    est = tail[:, loop.layout.ctrl][:, off + S_VEL:off + S_VEL + 5]
+    true = tail[:, loop.layout.aux][:, 5:10]
+    return np.sqrt(((est - true) ** 2).mean(axis=0)), rows, loop
+
+
+def test_at_rest_its_rates_are_closer_to_the_truth_than_the_filtered_derivative():
+    observer, _, _ = _rate_error_rms("observer")
+    filtered, _, _ = _rate_error_rms("filter")
+    assert np.all(observer < 0.5 * filtered), (observer, filtered)
+
+
+def test_a_payload_is_taken_up_as_an_acceleration_bias():
+    err_empty, _, _ = _rate_error_rms("observer")
+    err_load, rows, loop = _rate_error_rms("observer", payload=0.25)
+    assert np.all(err_load < 2.0 * err_empty + 1e-6)          # the rates stay right with 250 g
+    off = loop.logged[0].offset
+    bias_z = rows[-1, loop.layout.ctrl][off + S_OBS + 3 * 2 + 2]
+    assert bias_z < -0.1                                      # m/s^2: the load pulls Z down
+
+
+def _db_drift(rates, seconds=4):
+    """Relative drift of the D_B estimates, once a second, at rest with 10x the sensor
+    noise and 100x the adaptation gains of D_B and b (as the sigma-modification test)."""
+    config = defaults()
+    config["controller"]["type"] = "adaptive"
+    config["controller"]["rates"] = rates
+    config["plant"]["sensor_noise"] = 5e-6
+    obs = config["controller"]["observer"]
+    obs["pose_noise"] = [10 * v for v in obs["pose_noise"]]   # the observer told the noise it gets
+    config["safety"]["enabled"] = False
+    ad = config["controller"]["adaptive"]
+    for name in ("b11", "b22", "DB_Z", "DB_phi", "DB_psi"):
+        ad["gamma"][name] *= 100
+    loop, drift = None, []
+    for k in range(seconds):
+        rows, loop = run_rows(config, 20000, first_seq=20000 * k, loop=loop)
+        est = rows[-1, loop.layout.ctrl][adaptive.S_EST:adaptive.S_EST + N_EST]
+        est0 = loop.ctrl[0][adaptive.GAINS.slice("initial")]
+        drift.append(np.abs(est[EST_DB:EST_DB + 3] - est0[EST_DB:EST_DB + 3]) / est0[EST_DB:EST_DB + 3])
+    return np.array(drift)
+
+
+def test_the_adaptive_estimates_drift_less_on_the_observer_rates():
+    """The observer's model is the fixed nominal one, so adapting the law's estimates
+    does not change the rates they adapt on; with less noise in the sliding variables
+    the gradient law's drift under noise (s zeta has a positive mean) is slower."""
+    observer, filtered = _db_drift("observer"), _db_drift("filter")
+    assert np.all(np.isfinite(observer))
+    assert np.all(observer[-1] < filtered[-1]), (observer[-1], filtered[-1])
