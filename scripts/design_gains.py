@@ -74,15 +74,21 @@ def place(m, k, g, w, zeta, beta):
     return kp, ki, kd
 
 
-def naive_models(config, accel_per_pose, accel_per_amp):
-    """SISO model of each naive loop: sensor j's acceleration per metre of its
-    own reading and per ampere of its paired coil (others held)."""
+def gap_matrix(config):
+    """C with gaps = C pose (paper 001 eq. 13)."""
     geo = geometry(config["kinematics"])
     c = np.zeros((5, 5))
     for i in range(5):
         pose = np.zeros(5)
         pose[i] = 1.0
         gaps_from_pose(pose, geo, c[:, i])
+    return c
+
+
+def naive_models(config, accel_per_pose, accel_per_amp):
+    """SISO model of each naive loop: sensor j's acceleration per metre of its
+    own reading and per ampere of its paired coil (others held)."""
+    c = gap_matrix(config)
     c_inv = np.linalg.inv(c)
     a_h = c @ accel_per_pose @ c_inv
     b_h = c @ accel_per_amp
@@ -91,14 +97,8 @@ def naive_models(config, accel_per_pose, accel_per_amp):
 
 def pose_noise(config):
     """rms noise of each pose coordinate from the gaps' (plant.sensor_noise, all five
-    sensors alike and independent) through pose_from_gaps (paper 001 eq. 11-13)."""
-    from maglevd.rt.kinematics import pose_from_gaps
-    geo = geometry(config["kinematics"])
-    g = np.zeros((5, 5))
-    for k in range(5):
-        h = np.zeros(5)
-        h[k] = 1.0
-        pose_from_gaps(h, geo, g[:, k])
+    sensors alike and independent) through the inverse geometry (paper 001 eq. 11-13)."""
+    g = np.linalg.inv(gap_matrix(config))
     return [float(v) for v in config["plant"]["sensor_noise"] * np.sqrt((g ** 2).sum(axis=1))]
 
 

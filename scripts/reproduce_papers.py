@@ -35,15 +35,17 @@ PAPER000 = {  # Table II, "hereby developed system": settling s, overshoot (mm |
 }
 PAPER001_BW = (53.15, 50.93, 46.95, 53.63, 41.38)   # Hz, kinematic partition, 2.5 kHz; order not stated
 # (label, a config whose controller section is used, overrides); the scenario is configs/table2.yaml
+# round one's controllers: rates from the velocity filter, the error from the measured pose,
+# each coil clipped alone, the reference a step
+ROUND_ONE = {"controller.rates": "filter", "controller.observer.pose": "measured",
+             "controller.allocation.enabled": False, "controller.reference_rate.Z": 0.0,
+             "controller.reference_rate.phi": 0.0, "controller.reference_rate.psi": 0.0}
 CONTROLLERS = [
     ("adaptive", None, {"controller.type": "adaptive"}),
-    ("adaptive, observer", None, {"controller.type": "adaptive", "controller.rates": "observer"}),
+    ("adaptive, round one", None, dict(ROUND_ONE, **{"controller.type": "adaptive"})),
     ("adaptive, paper gains", "configs/paper000.yaml", {}),
     ("pid kinematic", None, {"controller.type": "pid", "controller.partition": "kinematic"}),
-    ("pid kinematic, observer", None, {"controller.type": "pid", "controller.partition": "kinematic",
-                                       "controller.rates": "observer"}),
-    ("pid kinematic, estimated pose", None, {"controller.type": "pid", "controller.partition": "kinematic",
-                                             "controller.rates": "observer", "controller.observer.pose": "estimated"}),
+    ("pid kinematic, round one", None, dict(ROUND_ONE, **{"controller.type": "pid"})),
     ("pid fast", "configs/pid_fast.yaml", {}),
     ("pid kinematic 100 Hz", "configs/pid_100hz.yaml", {}),
     ("pid naive", None, {"controller.type": "pid", "controller.partition": "naive"}),
@@ -51,13 +53,18 @@ CONTROLLERS = [
 CHIRP_AMPLITUDE = {"X": 5e-6, "theta": 5e-5, "Z": 5e-6, "phi": 5e-5, "psi": 5e-5}
 
 
-def _run(scenario, controller_file, overrides, duration, workdir, name):
+def _config(scenario, controller_file, overrides):
     config = load(os.path.join(REPO, scenario))
     if controller_file:
         with open(os.path.join(REPO, controller_file)) as f:
             apply_override(config, "controller", read_yaml(f.read())["controller"], controller_file)
     for key, value in overrides.items():
         apply_override(config, key, value, "reproduce_papers")
+    return config
+
+
+def _run(scenario, controller_file, overrides, duration, workdir, name):
+    config = _config(scenario, controller_file, overrides)
     path = os.path.join(workdir, name + ".mcap")
     run_sim(config, duration, path, progress=False)
     return path
@@ -99,18 +106,18 @@ def effort_at_rest(results):
     """The control effort at rest beside the transient figures: the last 25 % of each
     Table II run (maglevd report's at-rest window), amplifier input volts from the DAC codes."""
     print()
-    print("Control effort (maglevd report): at rest (last 25 % of each run above) the rms amplifier input V per "
-          "coil, rms coil current A and the coils' I^2R (with a payload: mostly its static load); over the whole "
-          "run the peak V and the time any coil spent at the clamp")
-    print(f"{'':27s}{'rms V  I1    I2    IA    IC    ID':>36s} {'peak V':>7s} {'rms A  IA    IC    ID':>24s} "
+    print("Control effort (maglevd report): at rest (last 25 % of each run above) the rms and the peak amplifier "
+          "input V per coil, the rms coil current (with a payload: mostly its static load) and the coils' I^2R; over "
+          "the whole run the time any coil spent at the clamp")
+    print(f"{'':27s}{'rms V  I1    I2    IA    IC    ID':>36s} {'rest peak V':>12s} {'rms mA  I1   I2   IA   IC   ID':>32s} "
           f"{'clamp s':>8s} {'I^2R W':>7s}")
     for (label, payload), (_, measured) in results.items():
         c = measured["coils"]
         coils = list(c)
         heat = sum(c[n].get("rest_heating_W", float("nan")) for n in coils)
         volts = "".join(f"{c[n]['rest_rms_voltage_V']:6.2f}" for n in coils)
-        amps = "".join(f"{c[n]['rest_rms_current_A']:6.3f}" for n in coils[2:])
-        peak = max(c[n]["peak_voltage_V"] for n in coils)
+        amps = "".join(f"{1e3 * c[n]['rest_rms_current_A']:5.0f}" for n in coils)
+        peak = max(c[n]["rest_peak_voltage_V"] for n in coils)
         clamp = sum(c[n]["time_at_clamp_s"] for n in coils)
         print(f"{label + (' +250 g' if payload else ''):27s}{volts}      {peak:7.2f}       {amps} {clamp:8.4f} {heat:7.3f}")
 
@@ -142,6 +149,27 @@ def bandwidths(workdir, duration):
     return out
 
 
+def margins():
+    """The kinematic PID designs on the linear model (maglevd.design.modal_loop, python-control):
+    per DOF the gain margins up and down and the phase margin, broken at the plant input one
+    loop at a time, and the -3 dB bandwidth.  The adaptive law has no fixed linear loop."""
+    import warnings
+    from maglevd.design.modal_loop import pid_design_figures
+    print()
+    print("Linear-model margins of the kinematic PID designs (broken at the plant input, one loop at a time): "
+          "gain margin up / down dB, phase margin deg, -3 dB Hz")
+    print(f"{'':27s}" + "".join(f"{d:>22s}" for d in DOFS))
+    for label, cfg, overrides in CONTROLLERS:
+        config = _config("configs/default.yaml", cfg, overrides)
+        if config["controller"]["type"] != "pid" or config["controller"]["partition"] != "kinematic":
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            loops, _ = pid_design_figures(config)
+        print(f"{label:27s}" + "".join(f"  {f['gm_up_db']:5.1f}/{f['gm_down_db']:4.1f} {f['pm_deg']:4.0f} "
+                                       f"{f['bandwidth_hz']:5.0f}" for f in loops))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="shorter runs")
@@ -149,6 +177,7 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         effort_at_rest(table2(d, 0.4 if a.quick else 0.8))
         bandwidths(d, 1.2 if a.quick else 2.1)
+    margins()
 
 
 if __name__ == "__main__":

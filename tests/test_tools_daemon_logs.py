@@ -45,6 +45,8 @@ def _config():
     config["controller"]["type"] = "pid"
     config["plant"]["initial"]["X"] = 3e-4
     config["loop"]["rate_hz"] = RATE
+    for name in DOF_NAMES:                      # reference changes as steps: the merge is checked sample-exact
+        config["controller"]["reference_rate"][name] = 0.0
     return config
 
 

@@ -3,7 +3,10 @@ excitation on one DOF.
 
 A change of the offsets (a gains change, the daemon parking the carrier on a
 stop) is followed at most `rate` per second per DOF (m/s, rad/s; 0: at once,
-a step); the first sample starts at the offsets.
+a step).  The first sample starts at the offsets on a DOF without a rate, and
+at the measured pose on one with a rate (a soft start: a stage released away
+from its setpoint, as from paper 000's Table II offsets, is brought there at
+that rate instead of by a step the coils cannot follow with a payload on).
 
 Excitation (for closed-loop frequency responses): kind 1 = logarithmic chirp
 from f0 to f1 Hz over the duration (equal time per decade, so the low
@@ -19,10 +22,12 @@ CHIRP, SINE = 1, 2
 
 
 @njit(cache=True, nogil=True)
-def reference(t, ref0, exc, ref, rate, dt, started):
+def reference(t, ref0, exc, ref, rate, dt, started, pose):
     dof = int(exc[EXC_DOF])
     for i in range(5):
-        if not started or rate[i] <= 0.0 or dof >= 0:
+        if not started and rate[i] > 0.0 and dof < 0:
+            ref[i] = pose[i]                    # the soft start
+        elif not started or rate[i] <= 0.0 or dof >= 0:
             ref[i] = ref0[i]
         else:                                   # slew-rate limited towards the offsets
             step = ref0[i] - ref[i]

@@ -24,10 +24,14 @@ from maglevd.controllers.table import choices
 ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), see the issue notes
     "a11": 1e3, "b11": 1e-4, "v1": 25.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
     "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
-    "v3": 1e4, "v4": 60.0, "v5": 120.0,
+    "v3": 1e5, "v4": 60.0, "v5": 120.0,
     "a31": 0.0, "a32": 0.0, "a41": 100.0, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
     "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
 }
+
+# the soft start's rates: a payload up to 90 % of the static limit is held from the
+# Table II offsets (README, "Headroom"); X and theta keep their step
+REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.02, "phi": 0.15, "psi": 0.1}
 
 SECTIONS = {
     "controller": {
@@ -43,8 +47,9 @@ SECTIONS = {
             "pose": Param("estimated", "str", "", "pid kinematic: its error from the measured pose, or from the "
                           "observer's estimate (less noise, more lag: what a fast design needs)",
                           choices=("measured", "estimated")),
-            "load_feedforward": Param(True, "bool", "", "cancel the static load the bias estimate has learnt "
-                                      "(Z, phi, psi; -d/b added to the modal command) for pid and adaptive"),
+            "load_feedforward": Param(True, "bool", "", "pid: cancel the static load the bias estimate has "
+                                      "learnt (Z, phi, psi; -d/b added to the modal command).  Not for adaptive, "
+                                      "whose v_hat learns the load itself (both together recovered slower)"),
             "bias_hz": Param([40.0] * 5, "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
                              "offsets, model error) follows", length=5, gt=0.0),
             "accel_per_pose": Param(OBSERVER_ACCEL_PER_POSE, "floats", "1/s^2", "model a = k/m per DOF "
@@ -78,8 +83,10 @@ SECTIONS = {
         },
         "reference": {name: Param(0.0, "float", dof_unit(name), "reference pose", min=-2e-3, max=2e-3)
                       for name in DOF_NAMES},
-        "reference_rate": {name: Param(0.0, "float", dof_unit(name) + "/s", "the reference follows a change of "
-                                       "controller.reference at most this fast; 0 = a step", min=0.0)
+        "reference_rate": {name: Param(REFERENCE_RATE[name], "float", dof_unit(name) + "/s", "the reference "
+                                       "follows a change of controller.reference at most this fast, and on a DOF "
+                                       "with a rate starts from the measured pose (a soft start); 0 = a step",
+                                       min=0.0)
                            for name in DOF_NAMES},
         "excitation": {
             "dof": Param("none", "str", "", "DOF the reference excitation is added to", choices=("none",) + DOF_NAMES),

@@ -34,7 +34,7 @@ def begin(t, pose, coil_currents, gains, state):
     velocity filter, or from the observer on pose and measured currents."""
     started = state[S_STARTED] != 0.0
     reference(t, gains[G_REF:G_REF + 5], gains[G_EXC:G_EXC + 7], state[S_REF:S_REF + 5],
-              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_DT], started)
+              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_DT], started, pose)
     if gains[G_RATES] == 1.0:
         observer_step(pose, coil_currents, gains[G_OBS_AD:G_OBS_AD + 45], gains[G_OBS_BD:G_OBS_BD + 15],
                       gains[G_OBS_L:G_OBS_L + 15], state[S_OBS:S_OBS + 15],

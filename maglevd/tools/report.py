@@ -58,6 +58,30 @@ def reference(state, config):
     return np.where(np.isnan(state["ref"]), ref0, state["ref"])
 
 
+def setpoint(ref, config, rate_hz):
+    """[n, 5] what the transient is measured against: the reference itself, except
+    where it slews at controller.reference_rate (the soft start, a rate-limited change;
+    maglevd.controllers.reference): each sample of a ramp takes the value the ramp
+    ends at, so settling and overshoot are counted from the start of the move, as
+    paper 000's Table II counts them from the release."""
+    exc = config["controller"]["excitation"]
+    if exc["dof"] != "none":                     # with an excitation the reference does not slew
+        return ref
+    target = ref.copy()
+    n = len(ref)
+    for k, name in enumerate(DOF_NAMES):
+        step = config["controller"]["reference_rate"][name] / rate_hz
+        if step <= 0.0 or n < 2:
+            continue
+        d = np.abs(np.diff(ref[:, k]))
+        ramp = np.zeros(n, dtype=bool)
+        ramp[:-1] = (d > 0.0) & (d <= step * (1 + 1e-9))
+        # each ramp sample takes the index of the first sample after it that is not ramping
+        nxt = np.minimum.accumulate(np.where(ramp, n, np.arange(n))[::-1])[::-1]
+        target[:, k] = ref[np.minimum(nxt, n - 1), k]
+    return target
+
+
 def coil_resistances(derived):
     """[5] ohms from the derived plant table (values, or the log's "value unit (how)"
     text), or None when it has none (a hardware card's log)."""
@@ -79,8 +103,9 @@ def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, s
     and the campaign workers (maglevd.campaign.run_one) both compute it here."""
     out = {"dof": {}, "coils": {}}
     nan = float("nan")
+    target = setpoint(ref, config, rate)
     for k, name in enumerate(DOF_NAMES):
-        e = pose[:, k] - ref[:, k]
+        e = pose[:, k] - target[:, k]
         abs_os, pct_os = metrics.overshoot(e)
         resolution = metrics.rms(e[steady] - np.mean(e[steady]))
         # a DOF that starts within ten times its noise has no transient to measure
@@ -101,6 +126,10 @@ def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, s
                               "peak_voltage_V": float(np.max(np.abs(dac_v[:, c]))),
                               "rest_rms_current_A": metrics.rms(coil_currents[steady, c]),
                               "rest_rms_voltage_V": metrics.rms(dac_v[steady, c]),
+                              "rest_peak_voltage_V": float(np.max(np.abs(dac_v[steady, c]))),
+                              # the noise part alone (about the mean: a payload's static current is not noise)
+                              "rest_noise_voltage_V": float(np.std(dac_v[steady, c])),
+                              "rest_noise_current_A": float(np.std(coil_currents[steady, c])),
                               "time_at_clamp_s": float(np.sum(np.abs(dac_v[:, c]) >= clamp - lsb) / rate)}
         if resistance is not None:
             out["coils"][name]["rest_heating_W"] = float(np.mean(np.square(coil_currents[steady, c]))) * resistance[c]

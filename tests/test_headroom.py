@@ -1,0 +1,49 @@
+"""Headroom for a payload: from paper 000's Table II offsets, 90 % of the static limit
+the actuators allow is held without a fault by both controllers (the allocation and
+the soft start); a payload put on mid-run is learnt by the PID's load feedforward."""
+import numpy as np
+import pytest
+
+from maglevd.config.loader import apply_override, defaults, load
+from maglevd.safety import faults
+from sim_plant.static_load import static_payload_limit
+from tests.conftest import REPO, run_rows
+
+
+def static_limit_kg():
+    c = defaults()
+    return static_payload_limit(c["plant"], c["controller"]["current_loop"]["current_limit"])[0]
+
+
+@pytest.mark.parametrize("kind", ["pid", "adaptive"])
+def test_ninety_percent_of_the_static_limit_is_held_from_the_table2_offsets(kind):
+    payload = 0.9 * static_limit_kg()
+    config = load(f"{REPO}/configs/table2.yaml", [f"controller.type={kind}", f"plant.payload_mass={payload}"])
+    rows, loop = run_rows(config, 16000)                   # 0.8 s, the safety monitor on
+    assert faults.describe(loop.safety[1]) is None
+    z = rows[-2000:, loop.layout.aux][:, 2]                # true Z over the last 0.1 s: at its reference
+    assert np.abs(z).max() < 2e-5
+
+
+def test_without_the_allocation_and_the_soft_start_the_pid_drops_it():
+    """What the two bring: the round-one behaviour (each coil clipped alone, the
+    reference a step) trips sensor_range with the same payload."""
+    payload = 0.9 * static_limit_kg()
+    over = ["controller.type=pid", f"plant.payload_mass={payload}", "controller.allocation.enabled=false"]
+    over += [f"controller.reference_rate.{d}=0" for d in ("Z", "phi", "psi")]
+    rows, loop = run_rows(load(f"{REPO}/configs/table2.yaml", over), 16000)
+    assert faults.describe(loop.safety[1])["cause"] == "sensor_range"
+
+
+def _recovery_ms(feedforward):
+    c = load(f"{REPO}/configs/default.yaml", ["controller.type=pid", f"controller.observer.load_feedforward={feedforward}"])
+    apply_override(c, "sim.events", [{"t": 0.2, "kind": "payload_step", "channel": 0, "value": 0.3}], "test")
+    rows, loop = run_rows(c, 12000)
+    z = rows[4000:, loop.layout.aux][:, 2]
+    out = np.nonzero(np.abs(z) > 0.1 * np.abs(z).max())[0]
+    return (out[-1] + 1) / 20.0
+
+
+def test_the_load_feedforward_takes_up_a_payload_put_on_faster():
+    with_ff, without = _recovery_ms("true"), _recovery_ms("false")
+    assert with_ff < 60.0 and with_ff < 0.7 * without, (with_ff, without)
