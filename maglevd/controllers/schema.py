@@ -31,7 +31,7 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), see 
 
 # the soft start's rates: a payload up to 90 % of the static limit is held from the
 # Table II offsets (README, "Headroom"); X and theta keep their step
-REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.02, "phi": 0.15, "psi": 0.1}
+REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.02, "phi": 0.15, "psi": 0.13}
 
 SECTIONS = {
     "controller": {
