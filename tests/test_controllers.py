@@ -234,3 +234,19 @@ def test_the_naive_pairing_is_nearly_decoupled_and_the_others_are_not():
         assert all(0.6 < v < 1.4 for v in rga.paired_rga(g, PAIRING, f)), f
     swapped = (PAIRING[2],) + tuple(PAIRING[1:2]) + (PAIRING[0],) + tuple(PAIRING[3:])
     assert all(abs(v) < 0.3 for v in rga.paired_rga(g, swapped, 0.0)[0::2][:2])
+
+
+def test_integral_separation_keeps_theta_under_the_papers_overshoot():
+    """From the Table II offsets (5.8 mrad in theta), integrating only inside
+    controller.pid.kinematic.integration_band keeps the integrator from winding up
+    during the approach: theta's overshoot drops under paper 000's 0.33 mrad."""
+    from maglevd.campaign.run_one import metrics_row
+    out = {}
+    for name, band in (("separated", None), ("always", "[0,0,0,0,0]")):
+        over = ["controller.type=pid"] + ([f"controller.pid.kinematic.integration_band={band}"] if band else [])
+        config = load(TABLE2, over)
+        rows, loop = run_rows(config, 16000)
+        out[name] = metrics_row(rows, loop, config)
+    assert out["separated"]["overshoot.theta"] < 3.3e-4 < out["always"]["overshoot.theta"]
+    assert out["separated"]["settling_2pct_s.theta"] <= out["always"]["settling_2pct_s.theta"]
+    assert out["separated"]["fault"] == "none"

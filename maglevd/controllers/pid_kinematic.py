@@ -12,11 +12,12 @@ from maglevd.controllers.pid_law import pid_update
 from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
 GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
-                             ("bang_level", 5), ("estimated_pose", 1)])
+                             ("bang_level", 5), ("estimated_pose", 1), ("integration_band", 5)])
 STATE = COMMON_STATE.extend([("integrator", 5)])
 G_KP, G_KI, G_KD, G_ZMAX = GAINS.offset("kp"), GAINS.offset("ki"), GAINS.offset("kd"), GAINS.offset("z_max")
 G_BANG_T, G_BANG_L = GAINS.offset("bang_threshold"), GAINS.offset("bang_level")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the error from the observer's pose (rate_observer)
+G_INT_BAND = GAINS.offset("integration_band")    # integrate only while |e| is within (0: always)
 S_INTEGRATOR = STATE.offset("integrator")
 G_DT = COMMON_GAINS.offset("dt")
 
@@ -35,12 +36,16 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
     # anti-windup through the allocation: where the coils could not deliver the
-    # command, this sample's integration is undone if it pushed further that way
+    # command, this sample's integration is undone if it pushed further that way;
+    # and integral separation: none while the error is outside integration_band
+    # (a large initial error would wind the integrator up into an overshoot)
     for d in range(5):
         excess = state[S_U + d] - modal_component(state[S_I_CMD:S_I_CMD + 5], d)
         e = state[S_REF + d] - (state[S_OBS + 3 * d] if estimated else pose[d])
         bang = gains[G_BANG_T + d] > 0.0 and abs(e) > gains[G_BANG_T + d]    # it did not integrate
-        if not bang and abs(excess) > 1e-9 and excess * e > 0.0:
+        band = gains[G_INT_BAND + d]
+        outside = band > 0.0 and abs(e) > band
+        if not bang and (outside or (abs(excess) > 1e-9 and excess * e > 0.0)):
             state[S_INTEGRATOR + d] -= gains[G_KI + d] * e * dt
 
 
@@ -59,6 +64,7 @@ def fill_gains(config, gains):
     for name in ("kp", "ki", "kd", "z_max"):
         gains[GAINS.slice(name)] = pid[name]
     c = config["controller"]
+    gains[GAINS.slice("integration_band")] = pid["integration_band"]
     gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and c["observer"]["pose"] == "estimated" else 0.0
     bang = config["controller"]["pid"]["bang_bang"]
     if bang["enabled"]:
