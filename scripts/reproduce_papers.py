@@ -36,10 +36,12 @@ PAPER000 = {  # Table II, "hereby developed system": settling s, overshoot (mm |
 PAPER001_BW = (53.15, 50.93, 46.95, 53.63, 41.38)   # Hz, kinematic partition, 2.5 kHz; order not stated
 # (label, a config whose controller section is used, overrides); the scenario is configs/table2.yaml
 # round one's controllers: rates from the velocity filter, the error from the measured pose,
-# each coil clipped alone, the reference a step (and the adaptive law's slower v3)
+# each coil clipped alone, the reference a step, the PID always integrating (and the adaptive
+# law's slower v3)
 ROUND_ONE = {"controller.rates": "filter", "controller.observer.pose": "measured",
              "controller.allocation.enabled": False, "controller.reference_rate.Z": 0.0,
-             "controller.reference_rate.phi": 0.0, "controller.reference_rate.psi": 0.0}
+             "controller.reference_rate.phi": 0.0, "controller.reference_rate.psi": 0.0,
+             "controller.pid.kinematic.integration_band": [0.0] * 5}
 CONTROLLERS = [
     ("adaptive", None, {"controller.type": "adaptive"}),
     ("adaptive, round one", None, dict(ROUND_ONE, **{"controller.type": "adaptive",
