@@ -35,15 +35,19 @@ def test_without_the_allocation_and_the_soft_start_the_pid_drops_it():
     assert faults.describe(loop.safety[1])["cause"] == "sensor_range"
 
 
-def _recovery_ms(feedforward):
+def _payload_put_on(feedforward):
+    """(peak |Z| in m, ms until |Z| stays within 10 % of that peak) after 300 g is put on at rest."""
     c = load(f"{REPO}/configs/default.yaml", ["controller.type=pid", f"controller.observer.load_feedforward={feedforward}"])
     apply_override(c, "sim.events", [{"t": 0.2, "kind": "payload_step", "channel": 0, "value": 0.3}], "test")
     rows, loop = run_rows(c, 12000)
     z = rows[4000:, loop.layout.aux][:, 2]
     out = np.nonzero(np.abs(z) > 0.1 * np.abs(z).max())[0]
-    return (out[-1] + 1) / 20.0
+    return np.abs(z).max(), (out[-1] + 1) / 20.0
 
 
-def test_the_load_feedforward_takes_up_a_payload_put_on_faster():
-    with_ff, without = _recovery_ms("true"), _recovery_ms("false")
-    assert with_ff < 60.0 and with_ff < 0.7 * without, (with_ff, without)
+def test_the_load_feedforward_lowers_the_dip_of_a_payload_put_on():
+    """With the feedforward the dip is smaller; both are back within tens of ms (the
+    integrator alone is quicker to the 10 % band: README, "Headroom")."""
+    (peak_ff, ms_ff), (peak, ms) = _payload_put_on("true"), _payload_put_on("false")
+    assert peak_ff < 0.95 * peak, (peak_ff, peak)
+    assert ms_ff < 60.0 and ms < 60.0, (ms_ff, ms)

@@ -50,7 +50,7 @@ SECTIONS = {
             "load_feedforward": Param(True, "bool", "", "pid: cancel the static load the bias estimate has "
                                       "learnt (Z, phi, psi; -d/b added to the modal command).  Not for adaptive, "
                                       "whose v_hat learns the load itself (both together recovered slower)"),
-            "bias_hz": Param([40.0] * 5, "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
+            "bias_hz": Param([40.0, 40.0, 80.0, 40.0, 40.0], "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
                              "offsets, model error) follows", length=5, gt=0.0),
             "accel_per_pose": Param(OBSERVER_ACCEL_PER_POSE, "floats", "1/s^2", "model a = k/m per DOF "
                                     "(design_gains.py)", length=5),
