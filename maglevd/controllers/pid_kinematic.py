@@ -8,7 +8,7 @@ from numba import njit
 
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
-from maglevd.controllers.pid_law import pid_update
+from maglevd.controllers.pid_law import integrates, pid_update
 from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
 GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
@@ -17,9 +17,15 @@ STATE = COMMON_STATE.extend([("integrator", 5)])
 G_KP, G_KI, G_KD, G_ZMAX = GAINS.offset("kp"), GAINS.offset("ki"), GAINS.offset("kd"), GAINS.offset("z_max")
 G_BANG_T, G_BANG_L = GAINS.offset("bang_threshold"), GAINS.offset("bang_level")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the error from the observer's pose (rate_observer)
-G_INT_BAND = GAINS.offset("integration_band")    # integrate only while |e| is within (0: always)
+G_INT_BAND = GAINS.offset("integration_band")    # integral separation (pid_law): 0 = always integrate
 S_INTEGRATOR = STATE.offset("integrator")
 G_DT = COMMON_GAINS.offset("dt")
+
+
+@njit(cache=True, nogil=True)
+def _error(pose, state, d, estimated):
+    """e = ref - y on DOF d, y the measured pose or the observer's estimate."""
+    return state[S_REF + d] - (state[S_OBS + 3 * d] if estimated else pose[d])
 
 
 @njit(cache=True, nogil=True)
@@ -28,24 +34,18 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     dt = gains[G_DT]
     estimated = gains[G_EST_POSE] == 1.0
     for d in range(5):
-        y = state[S_OBS + 3 * d] if estimated else pose[d]
-        e = state[S_REF + d] - y
-        state[S_U + d] = pid_update(e, -state[S_VEL + d], gains[G_KP + d], gains[G_KI + d], gains[G_KD + d],
-                                    gains[G_ZMAX + d], dt, state, S_INTEGRATOR + d, gains[G_BANG_T + d],
+        state[S_U + d] = pid_update(_error(pose, state, d, estimated), -state[S_VEL + d], gains[G_KP + d],
+                                    gains[G_KI + d], gains[G_KD + d], gains[G_ZMAX + d], dt, state,
+                                    S_INTEGRATOR + d, gains[G_INT_BAND + d], gains[G_BANG_T + d],
                                     gains[G_BANG_L + d])
     load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
     # anti-windup through the allocation: where the coils could not deliver the
-    # command, this sample's integration is undone if it pushed further that way;
-    # and integral separation: none while the error is outside integration_band
-    # (a large initial error would wind the integrator up into an overshoot)
+    # command, this sample's integration is undone if it pushed further that way
     for d in range(5):
+        e = _error(pose, state, d, estimated)
         excess = state[S_U + d] - modal_component(state[S_I_CMD:S_I_CMD + 5], d)
-        e = state[S_REF + d] - (state[S_OBS + 3 * d] if estimated else pose[d])
-        bang = gains[G_BANG_T + d] > 0.0 and abs(e) > gains[G_BANG_T + d]    # it did not integrate
-        band = gains[G_INT_BAND + d]
-        outside = band > 0.0 and abs(e) > band
-        if not bang and (outside or (abs(excess) > 1e-9 and excess * e > 0.0)):
+        if abs(excess) > 1e-9 and excess * e > 0.0 and integrates(e, gains[G_INT_BAND + d], gains[G_BANG_T + d]):
             state[S_INTEGRATOR + d] -= gains[G_KI + d] * e * dt
 
 

@@ -37,7 +37,7 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
         coil = PAIRING[j]
         state[S_I_CMD + coil] = pid_update(h_ref[j] - h[j], -h_dot[j], gains[G_KP + j], gains[G_KI + j],
                                            gains[G_KD + j], gains[G_ZMAX + j], dt, state, S_INTEGRATOR + j,
-                                           0.0, 0.0)
+                                           0.0, 0.0, 0.0)
     finish_currents(coil_currents, gains, state, amp_volts)
 
 

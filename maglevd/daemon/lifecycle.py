@@ -35,7 +35,7 @@ from maglevd.log.sample_log import SampleLog
 from maglevd.net.bind_check import check_bindable, check_tcp_port
 from maglevd.net import sample_packer
 from maglevd.net.control_server import ControlServer
-from maglevd.net.telemetry import TelemetryPublisher, check_endpoint
+from maglevd.net.telemetry import TelemetryPublisher, check_endpoint, native_packer
 from maglevd.rt import shared as sh
 from maglevd.rt.wiring import loop_params, make_loop
 from maglevd.safety import faults
@@ -160,8 +160,7 @@ class Daemon:
         self._realtime_loop(loop, np.zeros((64, loop.layout.width)), sh.new_status(), sh.new_mailbox(bank.G_END),
                             sh.new_timing(), loop_params(self.config, 20, _rt_throttled()))
         card.close()
-        tel = self.config["telemetry"]
-        if tel["enabled"] and tel["packer"] == "native" and not self.config["foxglove"]["enabled"]:
+        if self.config["telemetry"]["enabled"] and native_packer(self.config):
             sample_packer.warm_up(loop.layout, loop.state_offsets())     # the publisher's GIL-free kernel
         return time.perf_counter() - t0
 

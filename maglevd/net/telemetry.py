@@ -59,6 +59,13 @@ def sample_payload(t, seq, pose, ref, i, i_cmd, dac_v, lateness_us, exec_us):
     }
 
 
+def native_packer(config):
+    """True when the config asks for the GIL-free packer and nothing needs the sample
+    dicts (the Foxglove bridge does): the publisher then runs it, and the daemon's
+    warm-up compiles it."""
+    return config["telemetry"]["packer"] == "native" and not config["foxglove"]["enabled"]
+
+
 class TelemetryPublisher(threading.Thread):
     def __init__(self, context, config, ring, layout, status, rate_hz, controller_offsets, status_fn, bridge=None):
         super().__init__(name="maglevd-telemetry", daemon=True)
@@ -80,7 +87,7 @@ class TelemetryPublisher(threading.Thread):
         self.wake_fd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
         self.priority = tel["priority"]
         # samples packed by the GIL-free kernel unless asked otherwise, or a bridge takes dicts
-        self.native = tel["packer"] == "native" and bridge is None and zmq_nogil.load() is not None
+        self.native = native_packer(config) and zmq_nogil.load() is not None
         self._halt = threading.Event()
         self._halt_flag = np.zeros(1, dtype=np.int64)   # the same, for the native kernel
         self._counts = np.zeros(2, dtype=np.int64)         # sent, dropped from Python
