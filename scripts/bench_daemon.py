@@ -52,9 +52,11 @@ def pct_hist(hist, qs=(50, 99, 99.9)):
 SUBSCRIBER = r"""
 import json, os, sys, time
 import msgpack, zmq
-endpoint, t0_ns, seconds, cpus = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+endpoint, t0_ns, seconds, cpus, fifo = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), sys.argv[4], int(sys.argv[5])
 if cpus:
     os.sched_setaffinity(0, {int(c) for c in cpus.split(",")})
+if fifo:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo))
 sub = zmq.Context.instance().socket(zmq.SUB)
 sub.setsockopt(zmq.SUBSCRIBE, b"maglev/sample")
 sub.setsockopt(zmq.RCVTIMEO, 200)
@@ -71,11 +73,11 @@ print(json.dumps(lat[100:]))
 """
 
 
-def telemetry_latency(endpoint, t0_ns, seconds, cpus):
+def telemetry_latency(endpoint, t0_ns, seconds, cpus, fifo):
     """End-to-end latencies (us) seen by a subscriber process, pinned to `cpus` (or
-    wherever the scheduler puts it: None)."""
+    wherever the scheduler puts it: None), at SCHED_FIFO `fifo` (0: SCHED_OTHER)."""
     return subprocess.Popen([sys.executable, "-c", SUBSCRIBER, endpoint, str(t0_ns), str(seconds),
-                             ",".join(map(str, cpus)) if cpus else ""], stdout=subprocess.PIPE, text=True)
+                             ",".join(map(str, cpus)) if cpus else "", str(fifo)], stdout=subprocess.PIPE, text=True)
 
 
 def start_to_armed(cfg, env, control, log):
@@ -130,18 +132,31 @@ def q(x):
     return [float(np.percentile(x, 50)), float(np.percentile(x, 99)), float(np.percentile(x, 99.9)), float(x.max())]
 
 
-def run_daemon(a, packer):
-    """One daemon run with telemetry.packer = packer: loop lateness and execution (us),
-    logged sequence numbers, telemetry end-to-end latencies (us), the final status,
-    and the warm start figures."""
+def variant_yaml(variant):
+    """'telemetry.packer=python,log.nice=0' -> YAML lines merged into the bench config."""
+    sections = {}
+    for item in filter(None, variant.split(",")):
+        key, value = item.split("=", 1)
+        section, name = key.split(".", 1)
+        sections.setdefault(section, []).append(f"{name}: {value}")
+    return sections
+
+
+def run_daemon(a, variant):
+    """One daemon run with the config overrides of `variant` (see variant_yaml): loop
+    lateness and execution (us), logged sequence numbers, telemetry end-to-end
+    latencies (us), the final status, and the warm start figures."""
     from maglevd.net.control_client import request
     with tempfile.TemporaryDirectory() as d:
         port = 29000 + os.getpid() % 1000
         cfg = os.path.join(d, "bench.yaml")
+        sections = {"loop": [f"rate_hz: {a.rate}"], "controller": [f"type: {a.controller}"],
+                    "telemetry": [f"endpoint: 'tcp://127.0.0.1:{port}'"],
+                    "daemon": ["fault_after_overruns: 1000000000"]}
+        for section, lines in variant_yaml(variant).items():
+            sections.setdefault(section, []).extend(lines)
         with open(cfg, "w") as f:
-            f.write(f"loop: {{rate_hz: {a.rate}}}\ncontroller: {{type: {a.controller}}}\n"
-                    f"telemetry: {{endpoint: 'tcp://127.0.0.1:{port}', packer: {packer}}}\n"
-                    f"daemon: {{fault_after_overruns: 1000000000}}\n")
+            f.write("".join(f"{k}: {{{', '.join(v)}}}\n" for k, v in sections.items()))
         env = dict(os.environ, MAGLEVD_RUNTIME_DIR=os.path.join(d, "run"), PYTHONPATH=REPO)
         log = os.path.join(d, "bench.mcap")
         control = f"ipc://{os.path.join(d, 'run', 'control.sock')}"
@@ -156,7 +171,8 @@ def run_daemon(a, packer):
                 time.sleep(0.2)
         # one subscriber process where the scheduler puts it (kept off the loop's CPU instead, as
         # isolcpus= would keep it, it measured the same: 467 vs 484 us p50 side by side)
-        sub = telemetry_latency(f"tcp://127.0.0.1:{port}", t0, a.seconds - 3, None)
+        subs = [telemetry_latency(f"tcp://127.0.0.1:{port}", t0, a.seconds - 3, None, fifo)
+                for fifo in sorted({0, a.subscriber_fifo})]
         final = None
         while proc.poll() is None:
             try:
@@ -164,7 +180,7 @@ def run_daemon(a, packer):
             except Exception:
                 pass
             time.sleep(0.5)
-        lat = np.array(json.loads(sub.communicate()[0] or "[]"))
+        lat = [np.array(json.loads(sub.communicate()[0] or "[]")) for sub in subs]
         err = proc.stderr.read()
         if proc.returncode != 0:
             print(err)
@@ -181,8 +197,12 @@ def main():
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rate", type=float, default=20000.0)
     ap.add_argument("--controller", default="pid")
-    ap.add_argument("--packers", default="native,python",
-                    help="telemetry.packer values to run side by side, comma-separated")
+    ap.add_argument("--variants", nargs="+", default=["telemetry.packer=native",
+                                                     "telemetry.packer=native,log.writer_nice=0,telemetry.io_priority=0",
+                                                     "telemetry.packer=python"],
+                    help="daemon runs side by side, each a comma-separated list of config key=value")
+    ap.add_argument("--subscriber-fifo", type=int, default=0,
+                    help="also run a second subscriber at this SCHED_FIFO priority beside the SCHED_OTHER one")
     a = ap.parse_args()
     from maglevd.daemon import rt_host
     period_us = int(round(1e6 / a.rate))
@@ -200,8 +220,10 @@ def main():
         p = pct_hist(hist)
         rows.append(("cyclictest wake-up", p[0], p[1], p[2], mx, "", "", ""))
     starts, final, notes = None, None, []
-    for packer in a.packers.split(","):
-        late, exe, seq, lat, final, st = run_daemon(a, packer)
+    for k, variant in enumerate(a.variants, 1):
+        packer = f"v{k}"
+        notes.append(f"[{packer}] = {variant}")
+        late, exe, seq, lat, final, st = run_daemon(a, variant)
         starts = starts or st
         expected = int(a.seconds * a.rate)
         overruns = final["overruns"] if final else "?"
@@ -209,8 +231,10 @@ def main():
         lp, ep = q(late), q(exe)
         rows.append((f"[{packer}] wake-up lateness", *lp, f"{overruns}", f"{expected - len(seq)} of {expected}", ""))
         rows.append((f"[{packer}] execution", *ep, "", "", f"{100 * ep[1] / period_us:.1f} % (p99)"))
-        if len(lat):
-            rows.append((f"[{packer}] telemetry e2e", *q(lat), "", f"{len(lat)} received", ""))
+        for fifo, l in zip(sorted({0, a.subscriber_fifo}), lat):
+            if len(l):
+                who = f"FIFO {fifo} sub" if fifo else "telemetry e2e"
+                rows.append((f"[{packer}] {who}", *q(l), "", f"{len(l)} received", ""))
         notes.append(f"[{packer}] logger dropped (the daemon's own count): {dropped}; "
                      f"telemetry: {(final or {}).get('realtime', {}).get('telemetry_packer')}")
     cap = logger_capacity(0)

@@ -35,7 +35,7 @@ from maglevd.log.sample_log import SampleLog
 from maglevd.net.bind_check import check_bindable, check_tcp_port
 from maglevd.net import sample_packer
 from maglevd.net.control_server import ControlServer
-from maglevd.net.telemetry import TelemetryPublisher, check_endpoint, native_packer
+from maglevd.net.telemetry import TelemetryPublisher, check_endpoint, native_packer, tune_io_threads
 from maglevd.rt import shared as sh
 from maglevd.rt.wiring import loop_params, make_loop
 from maglevd.safety import faults
@@ -205,7 +205,8 @@ class Daemon:
         log = SampleLog(self._log_file_name(part), self.loop.layout, self.card.channels, self.rate, card=self.card,
                         controllers=self.loop.logged, active_col=0, with_timing=True,
                         compression=self.config["log"]["compression"],
-                        block_rows=self.config["log"]["chunk_samples"])
+                        block_rows=self.config["log"]["chunk_samples"],
+                        writer_nice=self.config["log"]["writer_nice"])
         derived = getattr(self.card, "derived", None) or {}
         log.add_config(yaml.safe_dump(self.config, sort_keys=False),
                        {k: f"{v:.9g} {u}  ({how})" for k, (v, u, how) in derived.items()})
@@ -223,6 +224,9 @@ class Daemon:
                               int(lg["rotate_mb"] * 1e6), lg["rotate_s"], LogLimits.from_config(self.log_path, lg))
         self.drain.event("config", {"warm_up_s": round(self._compile_s, 3), "controller": NAMES[self.active_index()]})
         self.context = zmq.Context()
+        loop_cpu = host_lock.loop_cpu(self.config["daemon"]["cpu"])
+        self.features["zmq_io_thread"] = tune_io_threads(
+            self.context, self.config["telemetry"]["io_priority"], sorted(set(os.sched_getaffinity(0)) - {loop_cpu}))
         self.control_api = ControlApi(self)
         self.control = ControlServer(self.context, self.control_endpoint, self.control_api)
         path = runtime_dir.ipc_path(self.control_endpoint)

@@ -24,7 +24,7 @@ def status_dict(d):
         "lateness_us": {"p50": lat[0], "p99": lat[1], "p999": lat[2], "max": st[sh.LATE_MAX] / 1e3},
         "exec_us": {"p50": exe[0], "p99": exe[1], "p999": exe[2], "max": st[sh.EXEC_MAX] / 1e3},
         "samples_logged": d.drain.samples_logged, "dropped_log": d.drain.dropped,
-        "log_paused": d.drain.paused, "paused_samples": d.drain.paused_samples,
+        "log_writer_boosts": d.drain.log.nice.boosts, "log_paused": d.drain.paused, "paused_samples": d.drain.paused_samples,
         "log_error": str(d.drain.error) if d.drain.error else None,
         "dropped_telemetry": d.telemetry.dropped if d.telemetry else 0,
         "controller": NAMES[d.active_index()], "gains": d.config["controller"],

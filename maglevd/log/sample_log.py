@@ -31,6 +31,7 @@ from maglevd.log.format import (
     timing_columns,
 )
 from maglevd.log.mcap_writer import McapLogWriter
+from maglevd.log.writer_nice import WriterNice
 
 
 @dataclass(frozen=True)
@@ -43,11 +44,12 @@ class LoggedController:
 
 class SampleLog:
     def __init__(self, path, layout, channels, rate_hz, card=None, controllers=(), active_col=None,
-                 with_timing=False, compression="zstd", queue_blocks=4, block_rows=2000):
+                 with_timing=False, compression="zstd", queue_blocks=4, block_rows=2000, writer_nice=0):
         """card: the card (or its class) whose aux values are logged on its aux topic
         (hal.card), or None; active_col: index within the row's ctrl block of the
         active controller, or None when there is only one controller; block_rows:
-        rows per preallocated block (one MCAP chunk each, `log.chunk_samples`)."""
+        rows per preallocated block (one MCAP chunk each, `log.chunk_samples`);
+        writer_nice: the writer thread's niceness while it keeps up (writer_nice.py)."""
         self.layout = layout
         self.rate_hz = rate_hz
         self.path = str(path)
@@ -73,6 +75,7 @@ class SampleLog:
         for b in self._pool:
             self._free.put(b)
         self._error = None
+        self.nice = WriterNice(writer_nice, boost_backlog=2)
         self._thread = threading.Thread(target=self._run, name="maglevd-log", daemon=True)
         self._thread.start()
 
@@ -112,6 +115,7 @@ class SampleLog:
             item = self._queue.get()
             if item is None:
                 return
+            self.nice.update(self._queue.qsize())
             rows, n = item
             try:
                 if self._error is None and n:

@@ -7,6 +7,9 @@ SECTIONS = {
     "log": {
         "compression": Param("zstd", "str", "", "MCAP chunk compression", choices=("zstd", "lz4", "none")),
         "chunk_samples": Param(2000, "int", "", "samples per MCAP chunk", min=1, max=1000000),
+        "writer_nice": Param(10, "int", "", "daemon: niceness of the log writer thread while it keeps up (back "
+                             "to 0 when blocks queue behind it), so a telemetry subscriber on the same CPU "
+                             "preempts it; 0 = leave it", min=0, max=19),
         "rotate_mb": Param(1000.0, "float", "MB", "daemon: start a new file past this size; 0 = never", min=0.0),
         "rotate_s": Param(3600.0, "float", "s", "daemon: start a new file after this long; 0 = never", min=0.0),
         "keep_files": Param(0, "int", "", "daemon: keep at most this many log files of this name (the newest; "

@@ -16,6 +16,8 @@ SECTIONS = {
         "hwm": Param(100, "int", "", "send high-water mark (messages); beyond it samples are dropped", min=1),
         "priority": Param(10, "int", "", "SCHED_FIFO priority of the publisher thread (below the loop's, on "
                           "the other CPU); 0 = SCHED_OTHER", min=0, max=98),
+        "io_priority": Param(10, "int", "", "SCHED_FIFO priority of libzmq's I/O thread, which moves each "
+                             "message onto the wire (kept off the loop's CPU); 0 = SCHED_OTHER", min=0, max=98),
         "packer": Param("native", "str", "", "native: samples packed and sent by a numba kernel without the GIL; "
                         "python: as dicts through msgpack (always so with foxglove.enabled)",
                         choices=("native", "python")),

@@ -66,6 +66,38 @@ def native_packer(config):
     return config["telemetry"]["packer"] == "native" and not config["foxglove"]["enabled"]
 
 
+def fifo_permitted(priority):
+    """Whether this process may put a thread at SCHED_FIFO `priority`: tried on a
+    throwaway thread (CAP_SYS_NICE or RLIMIT_RTPRIO decide)."""
+    result = []
+
+    def attempt():
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            result.append(True)
+        except OSError:
+            result.append(False)
+    t = threading.Thread(target=attempt, name="maglevd-fifo-probe")
+    t.start()
+    t.join()
+    return result[0]
+
+
+def tune_io_threads(context, priority, cpus):
+    """libzmq's own I/O thread (it moves every message onto the wire) at SCHED_FIFO
+    `priority` and on `cpus` (the loop's CPU left out): otherwise a message the
+    publisher sent waits behind the logger's compression.  Context options, set
+    before the context's first socket.  Returns what was applied.  libzmq aborts
+    the process when it may not set the policy, so it is asked only if permitted."""
+    for cpu in cpus:
+        context.set(zmq.THREAD_AFFINITY_CPU_ADD, cpu)
+    if priority > 0 and fifo_permitted(priority):
+        context.set(zmq.THREAD_SCHED_POLICY, os.SCHED_FIFO)
+        context.set(zmq.THREAD_PRIORITY, priority)
+        return f"SCHED_FIFO {priority} on CPUs {list(cpus)}"
+    return f"SCHED_OTHER on CPUs {list(cpus)}"
+
+
 class TelemetryPublisher(threading.Thread):
     def __init__(self, context, config, ring, layout, status, rate_hz, controller_offsets, status_fn, bridge=None):
         super().__init__(name="maglevd-telemetry", daemon=True)
