@@ -9,7 +9,7 @@ The conversions are numba kernels so the control loop can call them per sample.
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class ChannelMap:
 ADC_LSB, ADC_MIN, ADC_MAX, DAC_LSB, DAC_MIN, DAC_MAX = range(6)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def volts_to_code(volts, lsb, code_min, code_max):
     """Nearest converter code for a voltage, saturated to the code range."""
     c = np.floor(volts / lsb + 0.5)
@@ -66,7 +66,7 @@ def volts_to_code(volts, lsb, code_min, code_max):
     return int(c)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def adc_codes_to_si(codes, conv, zero_v, scale, si):
     """SI values of the ADC channels from their codes."""
     lsb = conv[ADC_LSB]
@@ -74,7 +74,7 @@ def adc_codes_to_si(codes, conv, zero_v, scale, si):
         si[j] = (codes[j] * lsb - zero_v[j]) * scale[j]
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def volts_to_dac_codes(volts, conv, codes):
     """DAC codes for the amplifier input voltages."""
     for k in range(volts.shape[0]):

@@ -21,7 +21,9 @@ polynomial instead.
 from collections import namedtuple
 
 import numpy as np
-from numba import njit, types
+from numba import types
+
+from hal.kernel_jit import kernel_jit
 
 from hal import comedi_lib as cl
 from hal.card import Card
@@ -60,7 +62,7 @@ EIO = 5
 IO_FIELDS = (("io_us", 1), ("write_us", 1), ("errors", 1))
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _run(dev, which):
     """One comedi_do_insnlist; 0, or the driver's errno when it did not run them all."""
     if dev.mode[M_DRY] != 0 or dev.n_insns[which] == 0:     # warm-up: the kernels' types, not the card
@@ -74,7 +76,7 @@ def _run(dev, which):
     return e if e > 0 else EIO
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def comedi_read_adc(dev, t, adc_codes, aux):
     """The cycle's insnlist (next_sample: the held DAC writes, then the reads; two lists
     when the outputs are on a second card), then raw -> signed codes; returns 0 or
@@ -102,7 +104,7 @@ def comedi_read_adc(dev, t, adc_codes, aux):
     return 0
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def comedi_write_dac(dev, t, dac_codes):
     """Signed codes -> raw; next_sample: held for the next cycle's insnlist,
     immediate: written now.  Returns 0 or the driver's errno."""
@@ -121,7 +123,7 @@ def comedi_write_dac(dev, t, dac_codes):
     return err
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def comedi_safe_output(dev, t):
     """Every output to its safe value now (and held so, for next_sample)."""
     for k in range(dev.safe_raw.shape[0]):

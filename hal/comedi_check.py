@@ -7,13 +7,13 @@ import os
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from hal import comedi_lib as cl
 from hal.comedi_lib import ComediError
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def softcal_poly(cal, x):
     """comedi_to_physical / comedi_from_physical: sum c_i (x - origin)^i."""
     d = x - cal[4]

@@ -6,7 +6,9 @@ an address), so every kernel that calls them can be cached.  Times are int64
 nanoseconds.
 """
 import numpy as np
-from numba import njit, types
+from numba import types
+
+from hal.kernel_jit import kernel_jit
 
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
@@ -22,13 +24,13 @@ def timespec():
     return np.zeros(2, dtype=np.int64)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def monotonic_ns(ts):
     _clock_gettime(CLOCK_MONOTONIC, ts.ctypes.data)
     return ts[0] * 1_000_000_000 + ts[1]
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def sleep_until_ns(ts, deadline_ns):
     """Sleep (absolute, CLOCK_MONOTONIC) until deadline_ns."""
     ts[0] = deadline_ns // 1_000_000_000

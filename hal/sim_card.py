@@ -9,7 +9,7 @@ operation (t = the real time of the access).
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from hal.card import Card
 from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, ChannelMap, volts_to_code
@@ -35,7 +35,7 @@ TRUTH_FIELDS = (tuple((n, 1) for n in DOF_NAMES) + tuple((n + "_dot", 1) for n i
                 + (("i", len(COIL_NAMES)), ("card_watchdog_trips", 1)))
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _advance(dev, t):
     """Advance the stage to t; if the loop stopped writing for longer than the
     card watchdog's timeout, the outputs went to 0 V at that moment."""
@@ -56,7 +56,7 @@ def _advance(dev, t):
     advance(dev.x, dev.p, dev.clock, dev.events, dev.cursor, dev.work, dev.q, held, t)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _hang(p, ts):
     """A 'card_hang' scenario: stop answering for p[P_CARD_HANG] s of wall time."""
     end = monotonic_ns(ts) + int(p[P_CARD_HANG] * 1e9)
@@ -65,7 +65,7 @@ def _hang(p, ts):
         pass
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def sim_read_adc(dev, t, adc_codes, aux):
     p, conv, volts = dev.p, dev.conv, dev.volts
     _advance(dev, t)
@@ -84,7 +84,7 @@ def sim_read_adc(dev, t, adc_codes, aux):
     return 0
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def sim_write_dac(dev, t, dac_codes):
     _advance(dev, t)
     for k in range(N_COIL):
@@ -93,7 +93,7 @@ def sim_write_dac(dev, t, dac_codes):
     return 0
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def sim_safe_output(dev, t):
     _advance(dev, t)
     for k in range(N_COIL):
@@ -109,11 +109,11 @@ class SimCard(Card):
     aux_topic = "/sim/truth"
     aux_message = "maglevd.SimTruth"
 
-    def __init__(self, channels, plant, rate_hz, substeps, seed, events, watchdog_s=0.0):
+    def __init__(self, channels, plant, rate_hz, substeps, seed, events, watchdog_s=0.0, magnetics="per_stage"):
         super().__init__(channels)
         if channels.n_adc != N_SENSOR + N_COIL or channels.n_dac != N_COIL:
             raise ValueError(f"the sim card has {N_SENSOR + N_COIL} ADC and {N_COIL} DAC channels")
-        self._args = (plant, rate_hz, substeps, seed, events)
+        self._args = (plant, rate_hz, substeps, seed, events, magnetics)
         self.watchdog_s = watchdog_s
         self.derived = None
 
@@ -121,7 +121,7 @@ class SimCard(Card):
     def from_config(cls, config):
         sim = config["sim"]
         return cls(ChannelMap.from_config(config["hal"]), config["plant"], config["loop"]["rate_hz"], sim["substeps"],
-                   sim["seed"], sim["events"], config["hal"]["card_watchdog_ms"] * 1e-3)
+                   sim["seed"], sim["events"], config["hal"]["card_watchdog_ms"] * 1e-3, sim["magnetics"])
 
     def open(self):
         stage, self.derived = build_stage(*self._args)

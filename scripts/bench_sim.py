@@ -44,7 +44,7 @@ def plant_step_us(substeps, n=20000):
     @njit
     def many(x, p, h, amp, work, q, n):
         for k in range(n):
-            rk4_step(x, p, k * h, h, amp, work, q)
+            rk4_step(x, p, k * h, h, amp, work, q, False)
 
     many(x, p, h, amp, work, q, 10)
     t0 = time.perf_counter()

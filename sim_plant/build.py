@@ -45,6 +45,8 @@ from sim_plant.magnetics import MU0, MU0_OVER_2PI, wire_pair_wrench
 from sim_plant.rng import new_rng
 from sim_plant.scenario import event_table
 
+MAGNETICS = ("per_stage", "per_step")   # sim.magnetics; its index is clock[3]
+
 
 def _lift_per_amp(x_wire, z_wire, dipole):
     """Vertical force on a centred magnet from a wire pair (+-x_wire, -z_wire), per ampere."""
@@ -179,12 +181,16 @@ def initial_state(plant, p):
     return x
 
 
-def build_stage(plant, rate_hz, substeps, seed, events):
-    """The stage tuple (see sim_plant.stage) and the derived-parameter table."""
+def build_stage(plant, rate_hz, substeps, seed, events, magnetics="per_stage"):
+    """The stage tuple (see sim_plant.stage) and the derived-parameter table.
+    magnetics: "per_stage" evaluates the magnetic forces at every RK4 stage,
+    "per_step" once per step (sim_plant.integrator.rk4_step)."""
+    if magnetics not in MAGNETICS:
+        raise ValueError(f"sim.magnetics must be one of {', '.join(MAGNETICS)}, got {magnetics!r}")
     derived = derive(plant)
     p = parameter_vector(plant, derived)
     x = initial_state(plant, p)
-    clock = np.array([0.0, 1.0 / (rate_hz * substeps), 0.0])
+    clock = np.array([0.0, 1.0 / (rate_hz * substeps), 0.0, float(MAGNETICS.index(magnetics))])
     stage = (x, p, clock, event_table(events), np.zeros(1, dtype=np.int64), new_rng(seed),
              np.zeros((N_WORK, L.N_STATE)), np.zeros((N_FORCE_ROWS, 5)))
     return stage, derived

@@ -66,6 +66,9 @@ from sim_plant.magnetics import MU0_OVER_2PI, wire_pair_wrench
 from sim_plant.plant_jit import plant_jit
 
 TWO_PI = 2.0 * math.pi
+# rows of the generalised-force scratch q
+ROW_TOTAL, ROW_SENSOR, ROW_PASSIVE = N_COIL + 1, N_COIL + 2, N_COIL + 3
+N_FORCE_ROWS = N_COIL + 4
 
 
 @plant_jit
@@ -103,46 +106,73 @@ def add_wrench(q, row, scale, fx, fz, tx, ty, tz, rx, ry, rz):
 
 
 @plant_jit
-def generalized_forces(x, p, q):
-    """Generalised forces on the pose (X, theta, Z, phi, psi): q[0] from the
-    rubber magnets, gravity, eddy damping and stops; q[1 + ch] per ampere of
-    coil channel ch."""
+def magnet_offsets(x, p, k):
+    """Eq. 2.24 for magnet k: its body offset (rx, ry, rz) from the CoM, its
+    track-relative position (xr, zr) and velocity (vx, vz)."""
+    bx, by, _, _ = magnet_layout(p, k)
+    th, ph, ps = x[THETA], x[PHI], x[PSI]
+    rx = bx - th * by
+    ry = by + th * bx
+    rz = -ph * bx + ps * by
+    xr = x[X] - th * by
+    zr = x[Z] + rz
+    vx = x[VEL + X] - x[VEL + THETA] * by
+    vz = x[VEL + Z] - x[VEL + PHI] * bx + x[VEL + PSI] * by
+    return rx, ry, rz, xr, zr, vx, vz
+
+
+@plant_jit
+def magnetic_forces(x, p, q):
+    """The magnetic generalised forces on the pose (X, theta, Z, phi, psi), which
+    depend on the pose alone: q[0] from the rubber magnets, q[1 + ch] per ampere
+    of coil channel ch.  The plant's costly part (24 wire-dipole wrenches)."""
     for r in range(N_COIL + 1):
         for i in range(5):
             q[r, i] = 0.0
-    X_, th, Z_, ph, ps = x[X], x[THETA], x[Z], x[PHI], x[PSI]
-    dX, dth, dZ, dph, dps = x[VEL + X], x[VEL + THETA], x[VEL + Z], x[VEL + PHI], x[VEL + PSI]
     uz = p[P_DIPOLE]
-    ux = uz * ph                  # dipole tilted with the carrier (small angles)
-    uy = -uz * ps
+    ux = uz * x[PHI]              # dipole tilted with the carrier (small angles)
+    uy = -uz * x[PSI]
     c_rubber = MU0_OVER_2PI * p[P_RUBBER_CURRENT]
     c_lev = MU0_OVER_2PI * p[P_LEV_TURNS]
     c_stab = -MU0_OVER_2PI * p[P_STAB_TURNS]   # sign: +I pushes the magnet to +X
-    k_stop, c_stop = p[P_STOP_STIFFNESS], p[P_STOP_DAMPING]
-    lat, vert = p[P_STOP_LATERAL], p[P_STOP_VERTICAL]
     for k in range(4):
-        bx, by, ch_stab, ch_lev = magnet_layout(p, k)
-        # eq. 2.24: magnet offset from the CoM and from its track's neutral point
-        rx = bx - th * by
-        ry = by + th * bx
-        rz = -ph * bx + ps * by
-        xr = X_ - th * by
-        zr = Z_ + rz
-        vx = dX - dth * by
-        vz = dZ - dph * bx + dps * by
+        _, _, ch_stab, ch_lev = magnet_layout(p, k)
+        rx, ry, rz, xr, zr, _, _ = magnet_offsets(x, p, k)
         fx, fz, tx, ty, tz = wire_pair_wrench(xr, zr, ux, uy, uz, p[P_XP], -p[P_ZP], -1.0)
         add_wrench(q, 0, c_rubber, fx, fz, tx, ty, tz, rx, ry, rz)
         fx, fz, tx, ty, tz = wire_pair_wrench(xr, zr, ux, uy, uz, p[P_X0], -p[P_Z0], -1.0)
         add_wrench(q, 1 + ch_lev, c_lev, fx, fz, tx, ty, tz, rx, ry, rz)
         fx, fz, tx, ty, tz = wire_pair_wrench(xr, zr, ux, uy, uz, p[P_XS], 0.0, 1.0)
         add_wrench(q, 1 + ch_stab, c_stab, fx, fz, tx, ty, tz, rx, ry, rz)
-        # eddy currents in the aluminium track damp vertical motion
+
+
+@plant_jit
+def passive_forces(x, p, q, row):
+    """Into q[row]: gravity, eddy-current damping in the aluminium track and the
+    mechanical stops at the ends of travel, acting on each magnet (cheap; they
+    depend on the velocities too)."""
+    for i in range(5):
+        q[row, i] = 0.0
+    k_stop, c_stop = p[P_STOP_STIFFNESS], p[P_STOP_DAMPING]
+    lat, vert = p[P_STOP_LATERAL], p[P_STOP_VERTICAL]
+    for k in range(4):
+        rx, ry, rz, xr, zr, vx, vz = magnet_offsets(x, p, k)
         f_eddy = -p[P_EDDY_DAMPING] * vz
-        # mechanical stops at the ends of travel, acting on the magnet
         f_lat = -stop_force(xr - lat, vx, k_stop, c_stop) + stop_force(-xr - lat, -vx, k_stop, c_stop)
         f_vert = -stop_force(zr - vert, vz, k_stop, c_stop) + stop_force(-zr - vert, -vz, k_stop, c_stop)
-        add_wrench(q, 0, 1.0, f_lat, f_eddy + f_vert, 0.0, 0.0, 0.0, rx, ry, rz)
-    q[0, Z] -= p[P_MASS] * p[P_GRAVITY]
+        add_wrench(q, row, 1.0, f_lat, f_eddy + f_vert, 0.0, 0.0, 0.0, rx, ry, rz)
+    q[row, Z] -= p[P_MASS] * p[P_GRAVITY]
+
+
+@plant_jit
+def generalized_forces(x, p, q):
+    """Generalised forces on the pose (X, theta, Z, phi, psi): q[0] from the
+    rubber magnets, gravity, eddy damping and stops; q[1 + ch] per ampere of
+    coil channel ch."""
+    magnetic_forces(x, p, q)
+    passive_forces(x, p, q, ROW_PASSIVE)
+    for i in range(5):
+        q[0, i] += q[ROW_PASSIVE, i]
 
 
 @plant_jit
@@ -176,14 +206,23 @@ def coil_resistance(p, ch, t):
 @plant_jit
 def derivative(x, p, t, amp_in, dxdt, q):
     """dx/dt of the whole stage for amplifier input voltages amp_in (held);
-    q is float64[8, 5] scratch: generalised forces per source, their total, sensor displacements."""
-    generalized_forces(x, p, q)
+    q is float64[9, 5] scratch (ROW_*): generalised forces per source, their
+    total, sensor displacements, passive forces."""
+    magnetic_forces(x, p, q)
+    rates(x, p, t, amp_in, dxdt, q)
+
+
+@plant_jit
+def rates(x, p, t, amp_in, dxdt, q):
+    """dx/dt given the magnetic forces already in q[0:6] (magnetic_forces):
+    the passive forces are evaluated here, at x."""
+    passive_forces(x, p, q, ROW_PASSIVE)
     ax, az = floor_acceleration(p, t)
     m = p[P_MASS]
     inertia_x, inertia_y, inertia_z = p[P_IX], p[P_IY], p[P_IZ]
-    total = q[N_COIL + 1]
+    total = q[ROW_TOTAL]
     for i in range(5):
-        qi = q[0, i]
+        qi = q[0, i] + q[ROW_PASSIVE, i]
         for ch in range(N_COIL):
             qi += q[1 + ch, i] * x[CUR + ch]
         total[i] = qi
@@ -208,7 +247,7 @@ def derivative(x, p, t, amp_in, dxdt, q):
             for i in range(5):
                 emf += q[1 + ch, i] * x[VEL + i]
         dxdt[CUR + ch] = (gain * u - coil_resistance(p, ch, t) * x[CUR + ch] - emf) / p[P_L + ch]
-    h = q[N_COIL + 2]
+    h = q[ROW_SENSOR]
     sensor_displacements(x, p, h)
     tau = p[P_SENSOR_TAU]
     for j in range(5):

@@ -1,4 +1,5 @@
-"""The compile options of the plant's hot kernels (dynamics, magnetics, RK4).
+"""The compile options of the plant's hot kernels (dynamics, magnetics, RK4):
+hal.kernel_jit's, and fastmath.
 
 fastmath lets LLVM contract multiply-adds, reassociate sums and use
 approximate reciprocals and library functions: the derivative is about 18 %
@@ -9,6 +10,8 @@ compiled this way: `maglevd replay --verify` re-runs them bit for bit.
 """
 from numba import njit
 
+from hal.kernel_jit import KERNEL_OPTIONS
+
 FASTMATH = {"contract", "arcp", "nsz", "reassoc", "afn"}
 
-plant_jit = njit(cache=True, nogil=True, fastmath=FASTMATH)
+plant_jit = njit(**KERNEL_OPTIONS, fastmath=FASTMATH)

@@ -6,7 +6,7 @@ is bit-identical for a seed whichever thread runs it.
 import math
 
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 
 _GOLDEN = 0x9E3779B97F4A7C15
@@ -24,7 +24,7 @@ def new_rng(seed):
     return np.array([(seed * _GOLDEN + 1) & _U64], dtype=np.uint64)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def next_u64(state):
     state[0] += np.uint64(0x9E3779B97F4A7C15)
     z = state[0]
@@ -33,13 +33,13 @@ def next_u64(state):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def uniform(state):
     """Uniform in (0, 1)."""
     return ((next_u64(state) >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def gaussian(state):
     """Standard normal sample (Box-Muller, one of the pair)."""
     u1 = uniform(state)

@@ -5,7 +5,7 @@ sorted by t.  Besides the physical scenarios (payload, offsets, drift) these
 inject faults into the simulated sensors, coils, amplifiers and card.
 """
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from sim_plant.layout import (
     P_ADC_GLITCH,
@@ -45,7 +45,7 @@ def event_table(events):
     return table
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def apply_due_events(events, cursor, p, t):
     """Apply every event with time <= t not yet applied; cursor[0] counts them."""
     while cursor[0] < events.shape[0] and events[cursor[0], 0] <= t:

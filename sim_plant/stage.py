@@ -3,17 +3,17 @@
 A stage is the tuple of arrays made by ``sim_plant.build.build_stage``:
     x       float64[N_STATE]     state (sim_plant.layout)
     p       float64[N_PARAM]     parameters (sim_plant.layout)
-    clock   float64[3]           (t, step h, steps taken)
+    clock   float64[4]           (t, step h, steps taken, magnetics once per step: 0/1)
     events  float64[n, 4]        scenario table (sim_plant.scenario)
     cursor  int64[1]             events applied so far
     rng     uint64[1]            noise generator state
     work    float64[5, N_STATE]  RK4 scratch
-    q       float64[8, 5]        generalised-force scratch (sim_plant.dynamics)
+    q       float64[9, 5]        generalised-force scratch (sim_plant.dynamics)
 The stage integrates with a fixed step; ``advance`` takes it to any later time,
 so a caller can drive it in lockstep or by the wall clock alike.
 """
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from sim_plant.integrator import rk4_step
 from sim_plant.layout import (
@@ -42,7 +42,7 @@ from sim_plant.scenario import apply_due_events
 N_TRUTH = 15   # pose (5), pose rates (5), coil currents (5)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def advance(x, p, clock, events, cursor, work, q, amp_in, t_target):
     """Integrate in fixed steps until the next step would pass t_target.
 
@@ -53,7 +53,7 @@ def advance(x, p, clock, events, cursor, work, q, amp_in, t_target):
     while (n + 1.0) * h <= t_target + 1e-3 * h:
         t = n * h
         apply_due_events(events, cursor, p, t)
-        rk4_step(x, p, t, h, amp_in, work, q)
+        rk4_step(x, p, t, h, amp_in, work, q, clock[3] != 0.0)
         for ch in range(N_COIL):                   # an open coil carries no current
             if t < p[P_COIL_OPEN_END + ch]:
                 x[CUR + ch] = 0.0
@@ -62,7 +62,7 @@ def advance(x, p, clock, events, cursor, work, q, amp_in, t_target):
     clock[0] = n * h
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def read_sensors(x, p, rng, t, volts):
     """Sensor output voltages at time t: five gap sensors (paper 001 §3: 0-2 mm
     -> 0-2 V, saturating outside the range, with noise, calibration offset and any
@@ -92,7 +92,7 @@ def read_sensors(x, p, rng, t, volts):
         volts[N_SENSOR + ch] = p[P_CURMON_GAIN] * (x[CUR + ch] + p[P_CURMON_NOISE] * gaussian(rng))
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def truth(x, out):
     """True pose, pose rates and coil currents into out[0:15]."""
     for i in range(5):

@@ -3,7 +3,7 @@ between the shared stages: reference and pose rates, then the modal command
 through eq. 3.1-3.2 to the current loops."""
 import math
 
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
@@ -17,7 +17,7 @@ S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
 G_DT = COMMON_GAINS.offset("dt")
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
     begin(t, pose, coil_currents, gains, state)
     adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
@@ -26,7 +26,7 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     finish_modal(coil_currents, gains, state, amp_volts)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def continue_command(old_state, coil_currents, gains, state, amp_volts):
     """Bumpless switch: continue the old modal command through v_hat (u = ... - v_hat)."""
     for d in range(5):

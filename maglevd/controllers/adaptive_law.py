@@ -18,7 +18,7 @@ Beyond the paper, each selectable and off for the paper's exact laws:
               value at rate sigma (1/s), which bounds drift under noise
   dead_zone   no adaptation while |s| is below dead_zone (per DOF)
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 # estimate vector (state) layout, 27 values
 EST_LATERAL = 0        # a11, b11, v1, a22, b22, v2
@@ -43,13 +43,13 @@ LAW_DEAD_ZONE = 13     # 5 values, on |s| per DOF
 N_LAW = 18
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _adapt(est, k, rate, gamma, est0, sigma, dt, active):
     if active:
         est[k] += dt * (gamma[k] * rate - sigma * (est[k] - est0[k]))
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u):
     """Modal commands u[0:5] from the pose, its rates and the reference; updates
     the estimates est (27) in place; the sliding variables go to s_out (5)."""

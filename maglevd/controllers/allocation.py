@@ -13,14 +13,14 @@ is past its limit (an active set, at most one pass per coil).  The modal
 command achieved, u_ach = T I, is what the controllers' anti-windup compares
 their command with.
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 # u = T I (maglevd.rt.kinematics.modal_from_currents), per block: rows modes, columns coils
 LATERAL_T = ((1.0, 1.0), (-1.0, 1.0))                               # u1, u2 <- I1, I2
 VERTICAL_T = ((2.0, 1.0, 1.0), (0.0, 1.0, -1.0), (2.0, -1.0, -1.0))  # u3, u4, u5 <- IA, IC, ID
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def modal_component(currents, d):
     """u_d = (T I)_d: the modal command the currents deliver on DOF d."""
     if d == 0:
@@ -34,12 +34,12 @@ def modal_component(currents, d):
     return 2.0 * currents[2] - currents[3] - currents[4]
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _t(block, m, c):
     return LATERAL_T[m][c] if block == 0 else VERTICAL_T[m][c]
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _solve_block(block, u, w, currents, fixed, first_mode, first_coil, n):
     """Weighted least squares for the block's free coils, the fixed ones (bit c of
     the mask `fixed` for coil c) held."""
@@ -77,7 +77,7 @@ def _solve_block(block, u, w, currents, fixed, first_mode, first_coil, n):
         currents[first_coil + free_b] = (maa * rb - mab * ra) / det
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def allocate(u, i_max, weights, currents):
     """Coil currents for modal command u (5) within +-i_max (5), in place into
     currents (5), which holds T^-1 u on entry.  Returns the number of coils held

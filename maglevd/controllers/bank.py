@@ -16,7 +16,7 @@ cacheable, so the table's kernels sit in MAX_CONTROLLERS fixed slots (the
 unused ones run zero_current) and `_run` picks one by index.
 """
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers import zero_current
 from maglevd.controllers.layout import COMMON_STATE
@@ -64,7 +64,7 @@ def state_slice(index):
     return slice(_S[index], _S[index + 1])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _run(a, t, pose, coil_currents, gains, state, amp_volts):
     g, s = gains[G_BOUNDS[a]:G_BOUNDS[a + 1]], state[S_BOUNDS[a]:S_BOUNDS[a + 1]]
     if a == 1:
@@ -85,7 +85,7 @@ def _run(a, t, pose, coil_currents, gains, state, amp_volts):
         _step0(t, pose, coil_currents, g, s, amp_volts)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _continue(a, old_state, coil_currents, gains, state, amp_volts):
     g, s = gains[G_BOUNDS[a]:G_BOUNDS[a + 1]], state[S_BOUNDS[a]:S_BOUNDS[a + 1]]
     if a == 1:
@@ -106,7 +106,7 @@ def _continue(a, old_state, coil_currents, gains, state, amp_volts):
         _cont0(old_state, coil_currents, g, s, amp_volts)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
     a = int(gains[ACTIVE])
     state[0] = a

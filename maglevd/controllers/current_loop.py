@@ -7,10 +7,10 @@ saturated in the direction e pushes it.  With kp = L wc / K_A, ki = R wc / K_A
 the PI zero cancels the coil pole R/L (paper 001 eq. 8-9) and the loop closes
 at wc.
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def current_loops(i_cmd, i_meas, kp, ki, ff, v_clamp, dt, integ, off, amp_volts):
     """PI per coil; gains kp, ki, ff are arrays of 5, integ[off:off+5] the state."""
     for k in range(5):

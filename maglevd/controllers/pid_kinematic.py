@@ -4,7 +4,7 @@ Five SISO PID loops on the modal coordinates X, theta, Z, phi, psi (the pose
 from the kinematics, paper 001 eq. 13), each commanding its modal input
 u1..u5 (paper 000 eq. 3.1-3.2), which the kinematics decouple.
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
@@ -22,13 +22,13 @@ S_INTEGRATOR = STATE.offset("integrator")
 G_DT = COMMON_GAINS.offset("dt")
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _error(pose, state, d, estimated):
     """e = ref - y on DOF d, y the measured pose or the observer's estimate."""
     return state[S_REF + d] - (state[S_OBS + 3 * d] if estimated else pose[d])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
     begin(t, pose, coil_currents, gains, state)
     dt = gains[G_DT]
@@ -49,7 +49,7 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
             state[S_INTEGRATOR + d] -= gains[G_KI + d] * e * dt
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def continue_command(old_state, coil_currents, gains, state, amp_volts):
     """Bumpless switch: continue the old modal command through the integrators."""
     for d in range(5):

@@ -8,10 +8,10 @@ e (bang-bang) and holds the integrator; inside the threshold the linear law
 takes over (paper 001: "bang-bang control for near saturation in conjunction
 with a high performance pole-placement controller").
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def integrates(e, band, bang_threshold):
     """True when the integrator takes this sample's error: inside the band (if any)
     and not in the bang-bang region (if on)."""
@@ -20,7 +20,7 @@ def integrates(e, band, bang_threshold):
     return band <= 0.0 or abs(e) <= band
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def pid_update(e, de, kp, ki, kd, z_max, dt, state, z_idx, band, bang_threshold, bang_level):
     """One loop: returns u; the integrator lives in state[z_idx]."""
     if bang_threshold > 0.0 and abs(e) > bang_threshold:

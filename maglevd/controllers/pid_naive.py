@@ -6,7 +6,7 @@ sensors at the front and rear stabilizers), h4 -> IA, h5 -> IC, h2 -> ID
 (the vertical sensors at the levitators nearest them).  Tuned one by one they
 are stable; together the coils' cross-coupling spoils them, as paper 001 found.
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import pid_update
@@ -24,7 +24,7 @@ S_INTEGRATOR, S_H, S_H_REF, S_H_DOT = (STATE.offset(n) for n in ("integrator", "
 G_DT = COMMON_GAINS.offset("dt")
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
     begin(t, pose, coil_currents, gains, state)
     geo = gains[G_GEOMETRY:G_GEOMETRY + 2]
@@ -41,7 +41,7 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     finish_currents(coil_currents, gains, state, amp_volts)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def continue_command(old_state, coil_currents, gains, state, amp_volts):
     """Bumpless switch: continue the old coil current commands through the integrators."""
     for k in range(5):

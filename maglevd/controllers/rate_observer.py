@@ -26,7 +26,7 @@ drive (the round-one reason for a model-free filter).  What the law does
 change -- the currents -- enters as a measured input, as for any controller.
 """
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.rt.kinematics import modal_from_currents
 
@@ -65,7 +65,7 @@ def observer_gains(accel_per_pose, accel_per_u, pose_noise, bandwidth_hz, bias_h
     return ad, bd, gain
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def observer_step(pose, coil_currents, ad, bd, gain, est, rates, started):
     """One predict-correct step of the five filters.  est: float64[15] (y, y', d
     per DOF); rates: float64[5] out, which first holds the measured modal

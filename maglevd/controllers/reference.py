@@ -15,13 +15,13 @@ dof 0..4, -1 = none.
 """
 import math
 
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 EXC_DOF, EXC_KIND, EXC_AMP, EXC_F0, EXC_F1, EXC_START, EXC_DURATION = range(7)
 CHIRP, SINE = 1, 2
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def reference(t, ref0, exc, ref, rate, dt, started, pose):
     dof = int(exc[EXC_DOF])
     for i in range(5):

@@ -6,7 +6,7 @@
              coils' limits (allocation) ->
              current loops (current_loop) -> amplifier volts
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers.allocation import allocate
 from maglevd.controllers.current_loop import current_loops
@@ -28,7 +28,7 @@ S_I_CMD, S_CUR_INT, S_STARTED = S.offset("i_cmd"), S.offset("cur_int"), S.offset
 S_OBS = S.offset("obs")
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def begin(t, pose, coil_currents, gains, state):
     """Reference and pose-rate estimate for this sample, into the state: from the
     velocity filter, or from the observer on pose and measured currents."""
@@ -44,7 +44,7 @@ def begin(t, pose, coil_currents, gains, state):
     state[S_STARTED] = 1.0
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def finish_currents(coil_currents, gains, state, amp_volts):
     """Limit the coil current commands in the state and run the current loops."""
     i_cmd = state[S_I_CMD:S_I_CMD + 5]
@@ -58,7 +58,7 @@ def finish_currents(coil_currents, gains, state, amp_volts):
                   gains[G_CUR_FF:G_CUR_FF + 5], gains[G_V_CLAMP], gains[G_DT], state, S_CUR_INT, amp_volts)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def load_feedforward(gains, state):
     """Add -d_hat / b to the modal command: the static load (a payload, an offset
     force) the observer's acceleration bias has learnt, cancelled directly rather
@@ -67,7 +67,7 @@ def load_feedforward(gains, state):
         state[S_U + d] -= gains[G_OBS_FF + d] * state[S_OBS + 3 * d + 2]
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def finish_modal(coil_currents, gains, state, amp_volts):
     """From the modal command u in the state to amplifier volts: the currents
     allocated within the coils' limits (allocation), or each coil clipped alone."""

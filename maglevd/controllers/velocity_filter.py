@@ -11,10 +11,10 @@ derivative term still drove the amplifiers into the clamp on noise alone
 
     p'' = w^2 (y - p) - 2 zeta w p'     (semi-implicit Euler at the loop period)
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def velocity_step(y, w, zeta, dt, state, pos, vel, started):
     """Advance the five filters on pose y; their states are state[pos:pos+5]
     (filtered pose) and state[vel:vel+5] (rates)."""

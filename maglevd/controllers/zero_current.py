@@ -1,5 +1,5 @@
 """`controller.type: none` — all amplifier inputs at 0 V (open loop)."""
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.rt.array_layout import ArrayLayout
 
@@ -7,7 +7,7 @@ GAINS = ArrayLayout([("dt", 1)])
 STATE = ArrayLayout([("unused", 1)])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
     for k in range(amp_volts.shape[0]):
         amp_volts[k] = 0.0

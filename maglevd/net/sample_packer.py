@@ -12,7 +12,7 @@ import struct
 
 import msgpack
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from hal.rt_clock import monotonic_ns
 from maglevd.controllers.layout import COMMON_STATE
@@ -64,19 +64,19 @@ class SampleTemplate:
         self.scratch = np.zeros(1, dtype=np.float64)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _put(msg, p, bits):
     for k in range(8):
         msg[p + k] = (bits >> np.uint64(56 - 8 * k)) & np.uint64(0xFF)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _put_f64(msg, p, x, scratch):
     scratch[0] = x
     _put(msg, p, scratch.view(np.uint64)[0])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def pack_sample(row, msg, at, cols, bank_offsets, dac_lsb_v, scratch):
     """Fill the template msg from one ring row (the order of sample_payload)."""
     pose, i_col, dac, ctrl, timing = cols[0], cols[1], cols[2], cols[3], cols[4]
@@ -97,7 +97,7 @@ def pack_sample(row, msg, at, cols, bank_offsets, dac_lsb_v, scratch):
     _put_f64(msg, at[33], row[timing + 1] * 1e-3, scratch)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def publish_samples(ring, status, wake_fd, sock, topic, msg, at, cols, bank_offsets, dac_lsb_v, scratch,
                     next_seq, step, until_ns, halt, counts, pollfd, buf8, ts):
     """Wait on the loop's eventfd, send every step-th new row on sock, until

@@ -16,6 +16,8 @@ from types import SimpleNamespace
 
 from numba import njit
 
+from hal.kernel_jit import KERNEL_OPTIONS
+
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
 from maglevd.rt.kinematics import pose_from_gaps
 from maglevd.safety import faults
@@ -24,13 +26,13 @@ from maglevd.safety.park import park_outputs, park_shift
 
 
 def closure_jit(tag):
-    """njit(nogil=True) for a closure, its qualified name made unique by tag: numba
+    """hal.kernel_jit's options, uncached, for a closure, its qualified name made unique by tag: numba
     names compiled code by module and qualified name, and two cached entry
     modules whose closures had the same name would resolve each other's symbols
     once both are loaded in one process."""
     def jit(f):
         f.__qualname__ = f"{f.__qualname__}[{tag}]"
-        return njit(nogil=True)(f)
+        return njit(**{**KERNEL_OPTIONS, "cache": False})(f)
     return jit
 
 

@@ -6,14 +6,14 @@
 float64[2] = (as, bs) in metres.
 """
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 
 def geometry(kin_config):
     return np.array([kin_config["sensor_as"], kin_config["sensor_bs"]])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def pose_from_gaps(h, geometry, pose):
     """pose = (X, theta, Z, phi, psi) from sensor displacements h[0:5] (m)."""
     a_s, b_s = geometry[0], geometry[1]
@@ -25,7 +25,7 @@ def pose_from_gaps(h, geometry, pose):
     pose[4] = (h[3] - h[4]) / (2.0 * b_s)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def gaps_from_pose(pose, geometry, h):
     """Paper 001 eq. 13: sensor displacements h[0:5] for a pose."""
     a_s, b_s = geometry[0], geometry[1]
@@ -45,7 +45,7 @@ def gaps_from_pose(pose, geometry, h):
 # positive yaw needs the rear pushed harder: u2 = I2 - I1 (eq. 3.1 up to the
 # sign convention of theta, which the paper leaves open).
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def modal_from_currents(currents, u):
     """u = T I (eq. 3.1-3.2)."""
     i1, i2, ia, ic, i_d = currents[0], currents[1], currents[2], currents[3], currents[4]
@@ -56,7 +56,7 @@ def modal_from_currents(currents, u):
     u[4] = 2.0 * ia - ic - i_d
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def currents_from_modal(u, currents):
     """I = T^-1 u, the inverse of eq. 3.1-3.2."""
     currents[0] = 0.5 * (u[0] - u[1])

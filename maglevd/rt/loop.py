@@ -11,7 +11,7 @@ latches: the outputs stay at the safe state, the state is FAULT, and the loop
 keeps cycling and monitoring until a reset finds the cause gone.  On stop the
 card's safe output is driven before returning.
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from hal.rt_clock import monotonic_ns, sleep_until_ns
 from maglevd.rt.cycle import closure_jit
@@ -62,7 +62,7 @@ from maglevd.safety import faults
 from maglevd.safety.monitor import S_HOLDOFF, latch, try_reset
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _apply_mailbox(mailbox, gains, state, safety, status, seq):
     kind = int(mailbox[MB_KIND])
     index = int(mailbox[MB_INDEX])
@@ -90,7 +90,7 @@ def _apply_mailbox(mailbox, gains, state, safety, status, seq):
     status[APPLIED] = int(mailbox[MB_SEQ])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _record(hist, row, value_ns):
     b = value_ns // 1000
     if b < 0:

@@ -3,10 +3,10 @@ sample.  Each takes its counters in `state` at `off` and returns the channel
 that tripped, or -1.  Thresholds come from `limits` (maglevd.safety.monitor)."""
 import math
 
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def debounce(state, idx, condition, samples):
     """Count consecutive samples with condition; True once `samples` are reached."""
     if condition:
@@ -16,7 +16,7 @@ def debounce(state, idx, condition, samples):
     return state[idx] >= samples
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def sensor_range(codes, lsb, v_min, v_max, samples, state, off):
     """A gap sensor (ADC channels 0..4) outside [v_min, v_max] V: out of range, or
     no signal (0 V)."""
@@ -28,7 +28,7 @@ def sensor_range(codes, lsb, v_min, v_max, samples, state, off):
     return tripped
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def sensor_stuck(codes, samples, state, off, last):
     """A gap sensor whose ADC code has not changed for `samples` samples."""
     tripped = -1
@@ -40,7 +40,7 @@ def sensor_stuck(codes, samples, state, off, last):
     return tripped
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def sensor_jump(gaps, max_step, samples, state, off, last):
     """A gap sensor that moves more than max_step (m) since the previous sample,
     `samples` times running (the caller scales max_step by the time that passed)."""
@@ -53,7 +53,7 @@ def sensor_jump(gaps, max_step, samples, state, off, last):
     return tripped
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def non_finite(values):
     for j in range(values.shape[0]):
         if not math.isfinite(values[j]):
@@ -61,7 +61,7 @@ def non_finite(values):
     return -1
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def travel(pose, limits, samples, state, off):
     """The pose beyond +-limits on any DOF."""
     tripped = -1
@@ -71,7 +71,7 @@ def travel(pose, limits, samples, state, off):
     return tripped
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, samples, state, off, model):
     """Each coil's measured current against an RL model (paper 001 eq. 8-9) driven
     by the commanded amplifier input: an open coil or a stuck amplifier shows as

@@ -5,7 +5,7 @@ safe state imposed on the outputs until a reset that finds the cause gone.
     state   float64[N_STATE]   counters, last readings, coil model, the latch
 """
 import numpy as np
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from hal.stage_names import DOF_NAMES
 from maglevd.rt.array_layout import ArrayLayout
@@ -85,7 +85,7 @@ def new_state():
     return s
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def latch(state, code, channel, seq):
     if state[S_LATCH] == 0.0:
         state[S_LATCH] = code
@@ -93,7 +93,7 @@ def latch(state, code, channel, seq):
         state[S_SAMPLE] = seq
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
     """Run every check on this sample (adc: codes, adc_lsb: volts per code, t: its
     time); returns the latched fault code (0: none)."""
@@ -140,7 +140,7 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
     return int(state[S_LATCH])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def outputs_safe(state):
     """The outputs were the safe state this sample: the coil model must see the 0 V
     that was applied, not the controller's command, or a coil fault could never
@@ -149,7 +149,7 @@ def outputs_safe(state):
         state[S_VOLTS_PREV + k] = 0.0
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _active(state, start, channel):
     if channel >= 0:
         return state[start + channel] > 0.0
@@ -159,7 +159,7 @@ def _active(state, start, channel):
     return False
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def _vertical_sensors_live(state):
     """The vertical gap sensors are in range and not stuck: the carrier is seen."""
     for j in range(5):
@@ -169,7 +169,7 @@ def _vertical_sensors_live(state):
     return True
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def explained_by_a_stop(lim, state, ch):
     """A lateral sensor at its rail while the vertical sensors are live: in the safe
     state the carrier rests on a lateral stop (X and theta are unstable at 0 V,
@@ -181,7 +181,7 @@ def explained_by_a_stop(lim, state, ch):
     return abs(state[S_LAST_GAP + ch]) >= lim[L_STOP_LATERAL] - RAIL_TOLERANCE and _vertical_sensors_live(state)
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def cause_present(lim, state):
     """True while the condition that latched the fault still holds (a reset must
     wait).  A carrier resting on its stops after the safe state is not a cause:
@@ -202,7 +202,7 @@ def cause_present(lim, state):
     return False              # overruns, travel, non-finite: cleared by the operator
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def try_reset(lim, state):
     """Clear the latch if its cause is gone, and hold range, stuck and travel off for
     the lift-off (lim[L_REARM] samples); returns True when cleared."""

@@ -8,7 +8,7 @@ controller without knowing its gains.  Range, stuck and travel are held off
 meanwhile (the stop lies beyond the travel limit and a lateral sensor reads
 its rail there).  Sensor, coil and non-finite faults never park: 0 V at once.
 """
-from numba import njit
+from hal.kernel_jit import kernel_jit
 
 from maglevd.safety import faults
 from maglevd.safety.monitor import (
@@ -19,14 +19,14 @@ from maglevd.safety.monitor import (
 LANDED_TOLERANCE = 20e-6        # m: the measured X within this of the stop is on it
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def parks(code):
     """The faults after which the carrier is parked: the loop overran (a host
     stall) or the pose left its travel; every reading is still trusted."""
     return code == faults.OVERRUNS or code == faults.TRAVEL
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def park_shift(lim, state, t):
     """The X (m) the controller is to bring the carrier to this sample: 0, or
     while parking a ramp from 0 to the -X stop at the park speed."""
@@ -36,7 +36,7 @@ def park_shift(lim, state, t):
     return -min(lim[L_PARK_SPEED] * (t - t0), lim[L_STOP_LATERAL])
 
 
-@njit(cache=True, nogil=True)
+@kernel_jit
 def park_outputs(lim, state, x, t):
     """Called while a fault is latched: True while the controller's outputs are to
     be kept (parking), False once they must be the safe state."""
