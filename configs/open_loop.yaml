@@ -22,7 +22,8 @@ plant:
     psi: 0.0
 
 sim:
-  substeps: 2           # RK4 steps per loop period
+  substeps: 1           # RK4 steps per loop period
+  magnetics: per_step   # the magnetic forces once per RK4 step (scripts/bench_campaign.py: the accuracy)
   seed: 0
   events: []            # e.g. {t: 0.5, kind: payload_step, value: 0.25}
 

@@ -4,9 +4,9 @@
 
 Prints:
   process start to first simulated sample, warm cache (median of 5 fresh processes)
-  per-core speed of the loop alone (x real time, 20 kHz, default plant fidelity)
-  and, for each of substeps 1 and 2, the largest pose difference from a 4-substep
-    RK4 reference over the Table II transient (0.5 mm in X)
+  per-core speed of the loop alone (x real time, 20 kHz) at the default plant
+    fidelity and at the others side by side, each with the largest pose difference
+    from a 4-substep RK4 reference over the Table II transient (0.5 mm in X)
   the same runs back to back in one process, then as a campaign on an embedded
     LocalCluster of --workers processes: throughput ratio, and the campaign's wall
     time against the ideal (simulated time / per-core speed / workers)
@@ -57,24 +57,28 @@ def main():
     from maglevd.config.loader import apply_override, load
 
     start_s = start_to_first_sample()
-    speed = {}
-    for sub in (1, 2):
-        base = load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4", f"sim.substeps={sub}"])
-        simulate(base, 0.01)
-        walls = []
-        for _ in range(5):
+    # fidelities side by side: (label, overrides); the first is the default config's
+    fidelities = [("default: substeps 1, magnetics per_step", []),
+                  ("substeps 1, magnetics per_stage", ["sim.substeps=1", "sim.magnetics=per_stage"]),
+                  ("substeps 2, magnetics per_stage (round one)", ["sim.substeps=2", "sim.magnetics=per_stage"])]
+    configs = [load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4"] + o) for _, o in fidelities]
+    for c in configs:
+        simulate(c, 0.01)
+    walls = [[] for _ in configs]
+    for _ in range(7):                     # interleaved, so host noise falls on every fidelity alike
+        for k, c in enumerate(configs):
             t0 = time.perf_counter()
-            simulate(base, 1.0, reuse=True)        # the loop alone: the output rows already paged in
-            walls.append(time.perf_counter() - t0)
-        speed[sub] = 1.0 / statistics.median(walls)
-    default_sub = load(os.path.join(REPO, "configs", "default.yaml"))["sim"]["substeps"]
-    pose = {}
-    for sub in (1, 2, 4):
-        cfg = load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4", f"sim.substeps={sub}"])
+            simulate(c, 1.0, reuse=True)        # the loop alone: the output rows already paged in
+            walls[k].append(time.perf_counter() - t0)
+    speed = {label: 1.0 / statistics.median(w) for (label, _), w in zip(fidelities, walls)}
+
+    def true_pose(overrides):
+        cfg = load(os.path.join(REPO, "configs", "default.yaml"), ["plant.initial.X=5.0e-4"] + overrides)
         apply_override(cfg, "sim.seed", 0, "bench")
         rows, loop = simulate(cfg, 0.2)
-        pose[sub] = rows[:, loop.layout.aux][:, :5]          # /sim/truth: the true pose
-    accuracy = {sub: np.max(np.abs(pose[sub] - pose[4]), axis=0) for sub in (1, 2)}
+        return rows[:, loop.layout.aux][:, :5]          # /sim/truth: the true pose
+    reference = true_pose(["sim.substeps=4", "sim.magnetics=per_stage"])
+    accuracy = {label: np.max(np.abs(true_pose(o) - reference), axis=0) for label, o in fidelities}
 
     with tempfile.TemporaryDirectory() as d:
         spec = os.path.join(d, "spec.yaml")
@@ -105,16 +109,15 @@ def main():
         client.cluster.close()
         n_rows = len(store.rows())
     sim_total = a.runs * a.seconds
-    ideal = sim_total / speed[default_sub] / a.workers
+    ideal = sim_total / speed[fidelities[0][0]] / a.workers
     ideal_runs = serial_s / a.workers            # the same runs' own per-core speed
     print(f"process start to first simulated sample, warm cache: {start_s:.2f} s (median of 5; target <= 1 s)")
-    for sub, v in speed.items():
-        print(f"per-core speed, loop alone, 20 kHz, adaptive, substeps {sub}{' (default)' if sub == default_sub else ''}:"
-              f" {v:.1f}x real time (target >= 30x)")
     names = ("X m", "theta rad", "Z m", "phi rad", "psi rad")
-    for sub, err in accuracy.items():
-        print(f"  substeps {sub}: max |pose - 4-substep RK4| over 0.2 s of the Table II transient: "
-              + ", ".join(f"{n.split()[0]} {e:.2e} {n.split()[1]}" for n, e in zip(names, err)))
+    print("per-core speed, loop alone, 20 kHz, adaptive controller (median of 7, interleaved; target >= 30x), and the "
+          "max |pose - 4-substep per-stage RK4| over 0.2 s of the Table II transient:")
+    for label, v in speed.items():
+        print(f"  {label:45s} {v:5.1f}x real time;  "
+              + ", ".join(f"{n.split()[0]} {e:.1e} {n.split()[1]}" for n, e in zip(names, accuracy[label])))
     print(f"{a.runs} runs x {a.seconds} s ({sim_total:.0f} s simulated):")
     print(f"  one process, back to back: {serial_s:6.1f} s  ({a.runs / serial_s:.1f} runs/s)")
     print(f"  campaign, {what}: {campaign_s:6.1f} s  ({n_rows / campaign_s:.1f} runs/s), "

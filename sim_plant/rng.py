@@ -45,3 +45,14 @@ def gaussian(state):
     u1 = uniform(state)
     u2 = uniform(state)
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@kernel_jit
+def gaussian_pair(state):
+    """Two independent standard normal samples from one Box-Muller draw (half the
+    cost of two gaussian() calls: one log, one sqrt)."""
+    u1 = uniform(state)
+    u2 = uniform(state)
+    r = math.sqrt(-2.0 * math.log(u1))
+    a = 2.0 * math.pi * u2
+    return r * math.cos(a), r * math.sin(a)

@@ -65,8 +65,8 @@ SECTIONS = {
         "within_samples": Param(0, "int", "", "after the injection, at most this many samples to the fault", min=0),
     },
     "sim": {
-        "substeps": Param(2, "int", "", "RK4 steps per loop period", min=1, max=64),
-        "magnetics": Param("per_stage", "str", "", "per_stage: the magnetic forces at every RK4 stage; per_step: "
+        "substeps": Param(1, "int", "", "RK4 steps per loop period", min=1, max=64),
+        "magnetics": Param("per_step", "str", "", "per_stage: the magnetic forces at every RK4 stage; per_step: "
                            "once per step, held over its stages (faster; accuracy in scripts/bench_campaign.py)",
                            choices=("per_stage", "per_step")),
         "seed": Param(0, "int", "", "noise seed", min=0, max=2**64 - 1),

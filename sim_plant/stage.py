@@ -35,11 +35,13 @@ from sim_plant.layout import (
     SENS,
     VEL,
 )
-from sim_plant.rng import gaussian
+from sim_plant.rng import gaussian, gaussian_pair
 from sim_plant.scenario import apply_due_events
 
 # columns of the truth record
-N_TRUTH = 15   # pose (5), pose rates (5), coil currents (5)
+N_TRUTH = 15
+if N_SENSOR != N_COIL:
+    raise ImportError("read_sensors pairs gap sensor j with current monitor j")   # pose (5), pose rates (5), coil currents (5)
 
 
 @kernel_jit
@@ -66,12 +68,15 @@ def advance(x, p, clock, events, cursor, work, q, amp_in, t_target):
 def read_sensors(x, p, rng, t, volts):
     """Sensor output voltages at time t: five gap sensors (paper 001 §3: 0-2 mm
     -> 0-2 V, saturating outside the range, with noise, calibration offset and any
-    injected fault), then one current monitor per coil."""
+    injected fault), then one current monitor per coil.  Gap sensor j and current
+    monitor j share one Box-Muller draw (two independent samples)."""
     gain, gap0, span, noise = p[P_SENSOR_GAIN], p[P_SENSOR_GAP0], p[P_SENSOR_RANGE], p[P_SENSOR_NOISE]
     for j in range(N_SENSOR):
+        n_gap, n_cur = gaussian_pair(rng)
+        volts[N_SENSOR + j] = p[P_CURMON_GAIN] * (x[CUR + j] + p[P_CURMON_NOISE] * n_cur)
         fault = int(p[P_SENSOR_FAULT + j]) if t < p[P_SENSOR_FEND + j] else 0
         extra = p[P_SENSOR_FVAL + j] if fault == 3 else 0.0
-        gap = gap0 + x[SENS + j] + p[P_SENSOR_OFFSET + j] + noise * gaussian(rng)
+        gap = gap0 + x[SENS + j] + p[P_SENSOR_OFFSET + j] + noise * n_gap
         if extra > 0.0:
             gap += extra * gaussian(rng)
         if gap < 0.0:
@@ -88,8 +93,6 @@ def read_sensors(x, p, rng, t, volts):
         if fault == 2:                             # dropout: the signal is gone
             v = 0.0
         volts[j] = v
-    for ch in range(N_COIL):
-        volts[N_SENSOR + ch] = p[P_CURMON_GAIN] * (x[CUR + ch] + p[P_CURMON_NOISE] * gaussian(rng))
 
 
 @kernel_jit

@@ -19,9 +19,15 @@ from tests.conftest import REPO, free_port, maglevd
 DEFAULT = os.path.join(REPO, "configs", "default.yaml")
 
 
-def write_spec(tmp_path, design, spec=(), duration=0.05, name="spec.yaml", **extra):
+# a plant integrated 16 times finer than the default: runs slow enough (about 0.3 s of wall
+# each) that an interrupt or a killed worker lands mid-campaign, on a fast host too
+SLOW_PLANT = ["sim.substeps=16", "sim.magnetics=per_stage"]
+
+
+def write_spec(tmp_path, design, spec=(), duration=0.05, name="spec.yaml", slow=False, **extra):
     path = tmp_path / name
-    path.write_text(yaml.safe_dump({"base": DEFAULT, "set": ["plant.initial.X=5.0e-4", "loop.rate_hz=10000"],
+    path.write_text(yaml.safe_dump({"base": DEFAULT, "set": ["plant.initial.X=5.0e-4", "loop.rate_hz=10000"]
+                                    + (SLOW_PLANT if slow else []),
                                     "duration_s": duration, "seed": 11, "design": design, "spec": list(spec),
                                     **extra}))
     return str(path)
@@ -137,7 +143,7 @@ def test_a_campaign_on_the_embedded_cluster_and_rerun_bit_exact(tmp_path):
 
 def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_path):
     spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.05, 0.1, 0.15]}, "seeds": 5},
-                      duration=2.0)                 # 20 runs of about 0.2 s wall each: time to interrupt
+                      duration=2.0, slow=True)      # 20 runs of about 0.25 s wall each: time to interrupt
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=REPO)
     p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),
@@ -195,7 +201,7 @@ def dask_cluster(tmp_path):
 def test_a_campaign_on_a_real_scheduler_survives_a_killed_worker(tmp_path, dask_cluster):
     address, workers = dask_cluster
     spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.12, 0.14]},
-                                 "seeds": 2}, duration=3.0)      # 16 runs of about 0.3 s wall: the kill lands mid-way
+                                 "seeds": 2}, duration=3.0, slow=True)   # 16 runs of ~0.4 s wall: the kill lands mid-way
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=REPO)
     p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "campaign", "run", spec, "--out", str(out),

@@ -72,16 +72,22 @@ def travel(pose, limits, samples, state, off):
 
 
 @kernel_jit
-def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, samples, state, off, model):
+def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, samples, state, off, model, decay):
     """Each coil's measured current against an RL model (paper 001 eq. 8-9) driven
     by the commanded amplifier input: an open coil or a stuck amplifier shows as
     a residual beyond threshold + fraction * |model| for `samples` samples.
     dt is the real time since the previous sample (a late cycle held the output
-    longer, and the model must see that too)."""
+    longer, and the model must see that too).  state[decay] is the dt the
+    decays state[decay + 1 + k] = exp(-R dt / L) were computed for: the same dt
+    (every sample in lockstep) reuses them."""
     tripped = -1
+    if state[decay] != dt:
+        for k in range(5):
+            state[decay + 1 + k] = math.exp(-r[k] / ind[k] * dt)     # exact for a held input
+        state[decay] = dt
     for k in range(5):
         u = min(max(volts[k], -clamp), clamp)
-        a = math.exp(-r[k] / ind[k] * dt)                 # exact for a held input
+        a = state[decay + 1 + k]
         state[model + k] = a * state[model + k] + (1.0 - a) * k_a * u / r[k]
         residual = abs(i_meas[k] - state[model + k])
         bad = residual > threshold + fraction * abs(state[model + k])

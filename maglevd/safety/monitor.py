@@ -41,6 +41,7 @@ STATE = ArrayLayout([
     ("travel", 5),              # debounce counters per DOF
     ("coil", 5),                # debounce counters per coil
     ("model", 5),               # model currents of the RL check (A)
+    ("model_decay", 6),         # the dt (s) its decays were computed for, then exp(-R dt / L) per coil
     ("t_prev", 1),              # time of the previous sample (s)
     ("volts_prev", 5),          # amplifier inputs written at the previous sample (V)
     ("holdoff", 1),             # samples left in which range, stuck and travel are not checked (lift-off, park)
@@ -49,7 +50,7 @@ STATE = ArrayLayout([
     ("parked", 1),              # 1 once parked: the outputs are safe
 ])
 (S_LATCH, S_CHANNEL, S_SAMPLE, S_STARTED, S_RANGE, S_STUCK, S_LAST_CODE, S_JUMP, S_LAST_GAP, S_TRAVEL, S_COIL,
- S_MODEL, S_T_PREV, S_VOLTS_PREV, S_HOLDOFF, S_PARK_T0, S_PARK_LANDED, S_PARKED) = STATE.offsets(*STATE.names())
+ S_MODEL, S_MODEL_DECAY, S_T_PREV, S_VOLTS_PREV, S_HOLDOFF, S_PARK_T0, S_PARK_LANDED, S_PARKED) = STATE.offsets(*STATE.names())
 N_STATE = STATE.size
 
 
@@ -82,6 +83,7 @@ def new_state():
     s = np.zeros(N_STATE)
     s[S_CHANNEL] = -1.0
     s[S_PARK_T0] = -1.0
+    s[S_MODEL_DECAY] = np.nan          # no dt yet: the first sample computes the decays
     return s
 
 
@@ -129,7 +131,7 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
         latch(state, faults.SENSOR_JUMP, ch, seq)
     ch = checks.coil_mismatch(si[5:10], state[S_VOLTS_PREV:S_VOLTS_PREV + 5], lim[L_COIL_R:L_COIL_R + 5],
                               lim[L_COIL_L:L_COIL_L + 5], lim[L_K_A], lim[L_CLAMP], dt, lim[L_COIL_A],
-                              lim[L_COIL_FRAC], lim[L_COIL_N], state, S_COIL, S_MODEL)
+                              lim[L_COIL_FRAC], lim[L_COIL_N], state, S_COIL, S_MODEL, S_MODEL_DECAY)
     for k in range(5):                          # the output this sample writes, for the next one's model
         state[S_VOLTS_PREV + k] = volts[k]
     if ch >= 0:
