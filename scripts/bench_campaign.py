@@ -19,11 +19,11 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-import yaml
-
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
+import hal  # noqa: E402,F401  (before numpy: one BLAS thread, as in maglevd's own commands)
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
 
 START = ("import time; t0 = time.perf_counter()\n"
          "from maglevd.config.loader import load\n"
@@ -43,16 +43,41 @@ def start_to_first_sample():
     return statistics.median(times)
 
 
+PLAIN = ("import sys, time\n"
+         "from maglevd.campaign.run_one import run_config\n"
+         "from maglevd.campaign.spec import load_campaign\n"
+         "runs = load_campaign(sys.argv[1]).runs[int(sys.argv[2])::int(sys.argv[3])]\n"
+         "run_config(runs[0].config, 0.01)\n"
+         "sys.stdout.write('ready\\n'); sys.stdout.flush(); sys.stdin.readline()\n"
+         "t0 = time.perf_counter()\n"
+         "for r in runs:\n"
+         "    run_config(r.config, float(sys.argv[4]))\n"
+         "print(time.perf_counter() - t0)\n")
+
+
+def plain_processes(spec, workers, seconds):
+    """Wall time of `workers` plain processes (no Dask) running their share of the
+    runs at once, from a common start: the most this machine gives in parallel."""
+    procs = [subprocess.Popen([sys.executable, "-c", PLAIN, spec, str(k), str(workers), str(seconds)], cwd=REPO,
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for k in range(workers)]
+    for p in procs:
+        p.stdout.readline()                      # compiled (from the cache) and waiting
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    return max(float(p.communicate()[0]) for p in procs)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=400)
     ap.add_argument("--seconds", type=float, default=0.5)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--batch", type=int, default=8, help="runs per task")
+    ap.add_argument("--batch", type=int, help="runs per task (default: the campaign's own choice)")
     a = ap.parse_args()
     from maglevd.campaign.results import ResultStore
     from maglevd.campaign.run_one import run_config, simulate
-    from maglevd.campaign.runner import WarmUp, warm_configs, open_client, run_campaign
+    from maglevd.campaign.runner import WarmUp, auto_batch, warm_configs, open_client, run_campaign
     from maglevd.campaign.spec import load_campaign
     from maglevd.config.loader import apply_override, load
 
@@ -93,6 +118,7 @@ def main():
         for r in camp.runs:
             run_config(r.config, a.seconds)
         serial_s = time.perf_counter() - t0
+        plain_s = plain_processes(spec, a.workers, a.seconds)
         client, what = open_client(None, a.workers)
         client.wait_for_workers(a.workers)
         store = ResultStore(os.path.join(d, "out"), camp)
@@ -124,7 +150,10 @@ def main():
           f"throughput {serial_s / campaign_s:.2f}x one process (target >= 1.8x); "
           f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.1f} s from the loop's speed, "
           f"{100 * (campaign_s / ideal_runs - 1):+.0f} % against {ideal_runs:.1f} s from the runs' own back to back "
-          f"(target within 15 %); --batch {a.batch}; first rows after {first[0] if first else float('nan'):.1f} s")
+          f"(target within 15 %); --batch {a.batch or auto_batch(a.runs, a.workers)}; first rows after {first[0] if first else float('nan'):.1f} s")
+    print(f"  {a.workers} plain processes at once, no Dask, each its share back to back: {plain_s:6.1f} s, "
+          f"{serial_s / plain_s:.2f}x one process: what this machine gives in parallel today; the campaign reaches "
+          f"{100 * plain_s / campaign_s:.0f} % of it")
     print(f"  the workers' warm-up before that (kernels from the cache): {warm_s:.1f} s; with it counted, throughput "
           f"{serial_s / (campaign_s + warm_s):.2f}x")
 

@@ -12,11 +12,17 @@ import os
 import socket
 import time
 
+import dask
 from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 
 from maglevd.campaign.limits import meets
 
 FLUSH_S = 1.0           # finished rows are written as one Parquet part at most this often
+# the embedded cluster's workers: no statistical profiler (it takes the GIL from the
+# running task every 10 ms to walk its stack)
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+TASKS_PER_WORKER = 8
+MAX_BATCH = 64
 
 
 class WarmUp(WorkerPlugin):
@@ -71,16 +77,25 @@ def open_client(scheduler=None, workers=None):
     import importlib.util
     n = workers or os.cpu_count() or 1
     has_dashboard = importlib.util.find_spec("bokeh") is not None       # the dashboard needs bokeh
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, silence_logs=40,
-                           dashboard_address="127.0.0.1:0" if has_dashboard else None)
+    with dask.config.set(WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, silence_logs=40,
+                               dashboard_address="127.0.0.1:0" if has_dashboard else None)
     client = Client(cluster)
     client.has_dashboard = has_dashboard
     return client, f"embedded LocalCluster, {n} worker process(es)"
 
 
-def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resume=False, retries=2):
+def auto_batch(n_runs, n_workers):
+    """Runs per task: about TASKS_PER_WORKER tasks per worker (few enough that the
+    per-task round trip is small beside a task, enough that the last ones balance),
+    at most MAX_BATCH runs."""
+    return max(1, min(MAX_BATCH, -(-n_runs // (TASKS_PER_WORKER * max(1, n_workers)))))
+
+
+def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, resume=False, retries=2):
     """Submit every run not stored yet; store rows as batches finish.  on_rows(n_done,
-    n_failed_or_invalid) after each; returns (done, failed, invalid) counts."""
+    n_failed_or_invalid) after each; returns (done, failed, invalid) counts.
+    batch_size None: auto_batch for the client's workers."""
     done_ids = store.done_ids() if resume else set()
     todo = [r for r in camp.runs if r.run_id not in done_ids]
     invalid = [r for r in todo if r.config is None]
@@ -93,6 +108,8 @@ def run_campaign(camp, store, client, batch_size=8, keep="", on_rows=None, resum
     if log_dir:
         os.makedirs(log_dir, exist_ok=True)
     client.register_plugin(WarmUp(warm_configs(valid)))
+    if batch_size is None:
+        batch_size = auto_batch(len(valid), len(client.nthreads()))
     batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
     futures = [client.submit(run_batch, [(r.run_id, r.seed, r.params, r.config) for r in b], camp.duration_s,
                              log_dir, keep, camp.limits, retries=retries, pure=False) for b in batches]
