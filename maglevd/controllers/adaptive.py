@@ -7,7 +7,7 @@ from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
-from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal
+from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
 GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST)])
 # the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
@@ -23,6 +23,7 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
                  gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
                  state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5])
+    load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
 
 

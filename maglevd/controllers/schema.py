@@ -31,7 +31,7 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), see 
 
 # the soft start's rates: a payload up to 90 % of the static limit is held from the
 # Table II offsets (README, "Headroom"); X and theta keep their step
-REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.02, "phi": 0.15, "psi": 0.13}
+REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.025, "phi": 0.15, "psi": 0.13}
 
 SECTIONS = {
     "controller": {
@@ -47,9 +47,10 @@ SECTIONS = {
             "pose": Param("estimated", "str", "", "pid kinematic: its error from the measured pose, or from the "
                           "observer's estimate (less noise, more lag: what a fast design needs)",
                           choices=("measured", "estimated")),
-            "load_feedforward": Param(True, "bool", "", "pid: cancel the static load the bias estimate has "
-                                      "learnt (Z, phi, psi; -d/b added to the modal command).  Not for adaptive, "
-                                      "whose v_hat learns the load itself (both together recovered slower)"),
+            "load_feedforward": Param(True, "bool", "", "cancel the static load the bias estimate has learnt "
+                                      "(Z, phi, psi; -d/b added to the modal command), for pid and adaptive alike.  "
+                                      "With adaptive, whose v_hat learns the load too, a payload put on dips less "
+                                      "but is back in its 10 % band later (README, Headroom)"),
             "bias_hz": Param([40.0, 40.0, 80.0, 40.0, 40.0], "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
                              "offsets, model error) follows", length=5, gt=0.0),
             "accel_per_pose": Param(OBSERVER_ACCEL_PER_POSE, "floats", "1/s^2", "model a = k/m per DOF "
@@ -63,7 +64,7 @@ SECTIONS = {
             "enabled": Param(True, "bool", "", "when a coil reaches its limit, the others of its block take over "
                              "what they can of the modal command, by priority (allocation.py); false: clip each "
                              "coil alone"),
-            "weights": Param([10.0, 1.0, 100.0, 10.0, 1.0], "floats", "", "priority of X theta Z phi psi "
+            "weights": Param([10.0, 1.0, 100.0, 100.0, 100.0], "floats", "", "priority of X theta Z phi psi "
                              "within each block (lateral X theta, vertical Z phi psi)", length=5, gt=0.0),
         },
         "velocity_filter": {
