@@ -10,6 +10,7 @@ maglevd/controllers/default_gains.py that maglevd/controllers/schema.py reads.
     python scripts/design_gains.py --write     # regenerate default_gains.py
     python scripts/design_gains.py --check     # exit 1 if it is out of date
     python scripts/design_gains.py --analyse   # margins, bandwidth, noise at rest of the shipped designs
+    python scripts/design_gains.py --lqr 66    # the kinematic PID from a discrete LQR at a -3 dB target (Hz)
 
 PID (paper 001, pole placement): for m y'' = k y + g u with
 u = kp e + ki int(e) + kd e', the closed loop is placed at
@@ -264,6 +265,25 @@ ADAPTIVE_INITIAL = {{
 ''' + "\n".join(entries) + "\n}\n"
 
 
+def lqr_design(config, f_hz):
+    """The kinematic PID's gains per DOF from a discrete LQR (maglevd.design.lqr_pid)
+    whose linear closed loop has its -3 dB point at f_hz: (kp, ki, kd, rho) lists."""
+    from maglevd.design.lqr_pid import lqr_for_bandwidth
+    inertia, kq, _, b_u, _ = modal_model(config)
+    dt = 1.0 / config["loop"]["rate_hz"]
+    out = [lqr_for_bandwidth(inertia[i], np.diag(kq)[i] * inertia[i], np.diag(b_u)[i] * inertia[i], dt, f_hz)
+           for i in range(5)]
+    return [[float(o[j]) for o in out] for j in range(4)]
+
+
+def render_lqr_yaml(f_hz, gains):
+    kp, ki, kd, rho = gains
+    return (f"# python scripts/design_gains.py --lqr {f_hz:g}: discrete LQR on [int y, y, y'], Q = diag(w_i^2, 1, 0),\n"
+            f"# R = rho per DOF (X theta Z phi psi): {', '.join(f'{r:.3g}' for r in rho)}\n"
+            "controller:\n  pid:\n    kinematic:\n"
+            f"      kp: {_list(kp, 5)}\n      ki: {_list(ki, 5)}\n      kd: {_list(kd, 5)}\n")
+
+
 def generate(f_pid_hz=DEFAULT_DESIGN["f_pid_hz"], zeta=DEFAULT_DESIGN["zeta"], beta=DEFAULT_DESIGN["beta"]):
     """The text of the generated module for these design options."""
     return render_module(design(defaults(), f_pid_hz, zeta, beta))
@@ -301,10 +321,16 @@ def main(argv=None):
     mode.add_argument("--check", action="store_true",
                       help=f"print nothing; exit 1 if {OUTPUT} differs from what --write would write")
     ap.add_argument("--output", default=os.path.join(REPO, OUTPUT), help="generated module path")
+    ap.add_argument("--lqr", type=float, metavar="HZ",
+                    help="print the kinematic PID's gains from a discrete LQR whose linear closed loop has its "
+                         "-3 dB point at HZ (python-control dlqr; maglevd.design.lqr_pid), and nothing else")
     ap.add_argument("--analyse", action="store_true",
                     help="print the margins, bandwidth and predicted noise at rest of the default designs "
                          "(python-control, maglevd.design.modal_loop)")
     a = ap.parse_args(argv)
+    if a.lqr:
+        sys.stdout.write(render_lqr_yaml(a.lqr, lqr_design(defaults(), a.lqr)))
+        return 0
     d = design(defaults(), a.f_pid, a.zeta, a.beta)
     text = render_module(d)
     if a.check:
@@ -327,6 +353,7 @@ def main(argv=None):
         print_analysis(config, "defaults with the round-one velocity filter")
         print_analysis(defaults(), "defaults")
         print_analysis(load(os.path.join(REPO, "configs", "pid_fast.yaml")), "configs/pid_fast.yaml")
+        print_analysis(load(os.path.join(REPO, "configs", "pid_lqr.yaml")), "configs/pid_lqr.yaml")
     if a.write:
         with open(a.output, "w", encoding="utf-8") as f:
             f.write(text)

@@ -50,6 +50,7 @@ CONTROLLERS = [
     ("pid kinematic", None, {"controller.type": "pid", "controller.partition": "kinematic"}),
     ("pid kinematic, round one", None, dict(ROUND_ONE, **{"controller.type": "pid"})),
     ("pid fast", "configs/pid_fast.yaml", {}),
+    ("pid lqr", "configs/pid_lqr.yaml", {}),
     ("pid kinematic 100 Hz", "configs/pid_100hz.yaml", {}),
     ("pid naive", None, {"controller.type": "pid", "controller.partition": "naive"}),
 ]

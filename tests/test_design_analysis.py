@@ -49,3 +49,39 @@ def test_the_filter_model_differentiates_at_low_frequency():
     r = filter_rates(2 * math.pi * 500, 0.7, 5e-5)
     z = np.exp(1j * 2 * math.pi * 10 * 5e-5)
     assert r(z)[1, 0] == pytest.approx(2j * math.pi * 10, rel=0.05)
+
+
+def test_the_lqr_design_is_the_state_feedback_it_claims_and_hits_its_bandwidth():
+    """maglevd.design.lqr_pid: the gains are python-control's dlqr of the augmented
+    plant read as a PID, and the bisection puts the ideal loop's -3 dB point at the target."""
+    import control
+    from maglevd.design.lqr_pid import augmented_plant, closed_loop_bandwidth_hz, lqr_for_bandwidth, lqr_pid
+    o = defaults()["controller"]["observer"]
+    m, k, g, dt = 1.0, o["accel_per_pose"][2], o["accel_per_u"][2], 5e-5
+    kp, ki, kd = lqr_pid(m, k, g, dt, 100.0, 1e-10)
+    ad, bd = augmented_plant(m, k, g, dt)
+    gain, _, poles = control.dlqr(ad, bd, np.diag([1e4, 1.0, 0.0]), np.array([[1e-10]]))
+    assert (kp, ki, kd) == (gain[0, 1], gain[0, 0], gain[0, 2])
+    assert np.all(np.abs(poles) < 1.0)                       # the discrete closed loop is stable
+    kp, ki, kd, rho = lqr_for_bandwidth(m, k, g, dt, 66.0)
+    assert closed_loop_bandwidth_hz(m, k, g, kp, ki, kd) == pytest.approx(66.0, rel=1e-3)
+
+
+def test_the_shipped_lqr_config_is_what_the_script_prints_and_is_quieter_at_the_same_bandwidth():
+    """configs/pid_lqr.yaml holds `design_gains.py --lqr 66`'s gains; on the linear model
+    (observer, current loop) it reaches the default's bandwidth with less noise at rest,
+    and pays in margin (the trade README's "LQR" paragraph states)."""
+    import subprocess
+    import sys
+    import yaml
+    out = subprocess.run([sys.executable, f"{REPO}/scripts/design_gains.py", "--lqr", "66"], capture_output=True,
+                         text=True, check=True).stdout
+    printed = yaml.safe_load(out)["controller"]["pid"]["kinematic"]
+    lqr = load(f"{REPO}/configs/pid_lqr.yaml")
+    assert {k: lqr["controller"]["pid"]["kinematic"][k] for k in ("kp", "ki", "kd")} == printed
+    loops_lqr, volts_lqr = pid_design_figures(lqr)
+    loops_pp, volts_pp = pid_design_figures(defaults())
+    for a, b in zip(loops_lqr, loops_pp):
+        assert a["bandwidth_hz"] == pytest.approx(b["bandwidth_hz"], abs=3.0)
+        assert a["gm_down_db"] >= 6.0 and a["pm_deg"] >= 35.0
+    assert all(v_lqr < 0.8 * v_pp for v_lqr, v_pp in zip(volts_lqr, volts_pp))

@@ -125,9 +125,10 @@ SECTIONS = {
         "adaptive": {
             "lambda_x": _pos(200.0, "1/s", "eq. 3.9 (paper: lambda1 = 100)"),
             "lambda_theta": _pos(200.0, "1/s", "eq. 3.9 for theta (paper: lambda2 = 80)"),
-            "gp": Param([37500.0, 37500.0, 37500.0], "floats", "1/s^2", "G_P, eq. 3.13 (paper: 300 200 200)",
+            "gp": Param([60000.0, 37500.0, 37500.0], "floats", "1/s^2", "G_P, eq. 3.13, Z phi psi (paper: 300 "
+                        "200 200); Z's the stiffer, as it carries the load (Monte Carlo: README)",
                         length=3, gt=0.0),
-            "gd": Param([400.0, 400.0, 400.0], "floats", "1/s", "G_D (paper: 30 20 20)", length=3, gt=0.0),
+            "gd": Param([500.0, 400.0, 400.0], "floats", "1/s", "G_D (paper: 30 20 20)", length=3, gt=0.0),
             "projection": Param(0.1, "float", "", "floor of b_hat, D_B_hat as a fraction of the initial "
                                 "value; 0 = the paper's unprojected laws", min=0.0, max=1.0),
             "sigma": Param(0.0, "float", "1/s", "sigma-modification leak towards the initial estimates; "
