@@ -21,10 +21,10 @@ from maglevd.controllers.default_gains import (
 )
 from maglevd.controllers.table import choices
 
-ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), see the issue notes
+ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v3 on the Monte Carlo (README)
     "a11": 1e3, "b11": 1e-4, "v1": 25.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
     "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
-    "v3": 1e5, "v4": 60.0, "v5": 120.0,
+    "v3": 3e5, "v4": 60.0, "v5": 120.0,
     "a31": 0.0, "a32": 0.0, "a41": 100.0, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
     "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
 }
