@@ -11,10 +11,10 @@ I_MAX = np.array(defaults()["controller"]["current_loop"]["current_limit"])
 WEIGHTS = np.array(defaults()["controller"]["allocation"]["weights"])
 
 
-def run(u, fn=allocate):
+def run(u, fn=allocate, weights=WEIGHTS):
     currents = np.zeros(5)
     currents_from_modal(u, currents)
-    held = fn(u, I_MAX, WEIGHTS, currents)
+    held = fn(u, I_MAX, weights, currents)
     return currents, held
 
 
@@ -32,19 +32,38 @@ def test_within_the_limits_it_is_the_inverse_of_eq_3_1():
     assert [modal_component(currents, d) for d in range(5)] == pytest.approx(list(u), abs=1e-12)
 
 
-def test_a_saturated_levitator_hands_the_lift_to_the_others_and_keeps_z():
-    # the load asks for more front lift than IA can give (2.7 A), with some pitch and roll
-    u = np.array([0.0, 0.0, 16.0, 0.5, 4.0])
+# the load asks for more front lift than IA can give (2.7 A), with some pitch and roll
+HEAVY = np.array([0.0, 0.0, 16.0, 0.5, 4.0])
+
+
+def test_a_saturated_levitator_hands_the_lift_to_the_others_and_keeps_z_when_z_comes_first():
+    u = HEAVY
     plain = np.zeros(5)
     currents_from_modal(u, plain)
     assert plain[2] > I_MAX[2]                         # IA alone would be past its limit
     clipped = np.clip(plain, -I_MAX, I_MAX)
-    currents, held = run(u)
+    currents, held = run(u, weights=np.array([10.0, 1.0, 100.0, 10.0, 1.0]))     # Z before phi before psi
     assert held >= 1 and np.all(np.abs(currents) <= I_MAX + 1e-12)
     got, lost = achieved(currents), achieved(clipped)
     # Z (the load) is delivered all but 1 % by IC and ID (clipped: 29 % short); psi gives way instead
     assert abs(got[2] - u[2]) < 0.01 * u[2] and abs(lost[2] - u[2]) > 0.25 * u[2]
     assert abs(got[4] - u[4]) > 10 * abs(got[2] - u[2])
+
+
+def test_with_the_default_equal_vertical_weights_psi_is_not_given_up_for_z():
+    """The default weighs Z, phi and psi alike (README, Headroom): the least-squares
+    shortfall is no larger than clipping IA leaves, and psi loses half of what it
+    loses when Z comes first (where psi is reversed: 9.1 short of its 4.0)."""
+    assert WEIGHTS[2] == WEIGHTS[3] == WEIGHTS[4]
+    u = HEAVY
+    plain = np.zeros(5)
+    currents_from_modal(u, plain)
+    currents, held = run(u)
+    assert held >= 1 and np.all(np.abs(currents) <= I_MAX + 1e-12)
+    got, lost = achieved(currents), achieved(np.clip(plain, -I_MAX, I_MAX))
+    assert np.linalg.norm((got - u)[2:]) <= np.linalg.norm((lost - u)[2:]) + 1e-9
+    first, _ = run(u, weights=np.array([10.0, 1.0, 100.0, 10.0, 1.0]))
+    assert abs(got[4] - u[4]) < 0.6 * abs(achieved(first)[4] - u[4])
 
 
 def test_a_saturated_stabilizer_keeps_x_before_theta():
