@@ -11,24 +11,16 @@ README: telemetry waits first, then drops past its HWM; the log drops last).
 import os
 import threading
 
+from maglevd.rt import thread_probe
+
 
 def renice_permitted(nice):
     """Whether a thread of this process may go to `nice` and back to 0 (going back
-    needs CAP_SYS_NICE or RLIMIT_NICE): tried on a throwaway thread."""
-    result = []
-
-    def attempt():
-        tid = threading.get_native_id()
-        try:
-            os.setpriority(os.PRIO_PROCESS, tid, nice)
-            os.setpriority(os.PRIO_PROCESS, tid, 0)
-            result.append(True)
-        except OSError:
-            result.append(False)
-    t = threading.Thread(target=attempt, name="maglevd-nice-probe")
-    t.start()
-    t.join()
-    return result[0]
+    needs CAP_SYS_NICE or RLIMIT_NICE)."""
+    def there_and_back(tid):
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+        os.setpriority(os.PRIO_PROCESS, tid, 0)
+    return thread_probe.permitted(there_and_back)
 
 
 class WriterNice:

@@ -20,6 +20,7 @@ from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.net import zmq_nogil
+from maglevd.rt import thread_probe
 
 S_REF, S_I_CMD = COMMON_STATE.offset("ref"), COMMON_STATE.offset("i_cmd")
 STATUS_PERIOD_NS = 500_000_000
@@ -67,20 +68,8 @@ def native_packer(config):
 
 
 def fifo_permitted(priority):
-    """Whether this process may put a thread at SCHED_FIFO `priority`: tried on a
-    throwaway thread (CAP_SYS_NICE or RLIMIT_RTPRIO decide)."""
-    result = []
-
-    def attempt():
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            result.append(True)
-        except OSError:
-            result.append(False)
-    t = threading.Thread(target=attempt, name="maglevd-fifo-probe")
-    t.start()
-    t.join()
-    return result[0]
+    """Whether this process may put a thread at SCHED_FIFO `priority`."""
+    return thread_probe.permitted(lambda tid: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority)))
 
 
 def tune_io_threads(context, priority, cpus):
