@@ -7,8 +7,8 @@ import os
 from collections import namedtuple
 
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from hal import comedi_lib as cl
 from hal.comedi_lib import ComediError
 

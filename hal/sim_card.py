@@ -9,8 +9,8 @@ operation (t = the real time of the access).
 from collections import namedtuple
 
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from hal.card import Card
 from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, ChannelMap, volts_to_code
 from hal.rt_clock import monotonic_ns

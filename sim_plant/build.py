@@ -40,7 +40,8 @@ import math
 import numpy as np
 
 from sim_plant import layout as L
-from sim_plant.integrator import N_FORCE_ROWS, N_WORK
+from sim_plant.dynamics import N_FORCE_ROWS
+from sim_plant.integrator import N_WORK
 from sim_plant.magnetics import MU0, MU0_OVER_2PI, wire_pair_wrench
 from sim_plant.rng import new_rng
 from sim_plant.scenario import event_table

@@ -1,5 +1,5 @@
 """Classical fourth-order Runge-Kutta step over the stage dynamics."""
-from sim_plant.dynamics import N_FORCE_ROWS, derivative, magnetic_forces, rates  # noqa: F401 (N_FORCE_ROWS)
+from sim_plant.dynamics import magnetic_forces, rates
 from sim_plant.layout import N_STATE
 from sim_plant.plant_jit import plant_jit
 

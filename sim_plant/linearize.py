@@ -8,7 +8,7 @@ import numpy as np
 
 from sim_plant import layout as L
 from sim_plant.dynamics import derivative
-from sim_plant.integrator import N_FORCE_ROWS
+from sim_plant.dynamics import N_FORCE_ROWS
 
 N_LIN = L.SENS       # pose, rates and coil currents; the sensor states do not feed back
 

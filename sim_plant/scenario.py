@@ -5,8 +5,8 @@ sorted by t.  Besides the physical scenarios (payload, offsets, drift) these
 inject faults into the simulated sensors, coils, amplifiers and card.
 """
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from sim_plant.layout import (
     P_ADC_GLITCH,
     P_AMP_LIMIT,

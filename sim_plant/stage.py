@@ -13,8 +13,8 @@ The stage integrates with a fixed step; ``advance`` takes it to any later time,
 so a caller can drive it in lockstep or by the wall clock alike.
 """
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from sim_plant.integrator import rk4_step
 from sim_plant.layout import (
     CUR,

@@ -16,7 +16,7 @@ import numpy as np
 from sim_plant import layout as L
 from sim_plant.build import derive, parameter_vector
 from sim_plant.dynamics import derivative
-from sim_plant.integrator import N_FORCE_ROWS
+from sim_plant.dynamics import N_FORCE_ROWS
 
 
 def holding_currents(plant, payload_kg):

@@ -4,7 +4,7 @@ import numpy as np
 from sim_plant import layout as L
 from sim_plant.build import build_stage
 from sim_plant.dynamics import generalized_forces
-from sim_plant.integrator import N_FORCE_ROWS
+from sim_plant.dynamics import N_FORCE_ROWS
 from sim_plant.linearize import dof_eigenvalues, jacobian
 from tests.conftest import run_rows
 

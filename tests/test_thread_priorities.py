@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import zmq
 
-from maglevd.log.writer_nice import WriterNice, renice_permitted
+from maglevd.log.writer_nice import WriterNice
 from maglevd.net.telemetry import tune_io_threads
 
 ROOT = os.geteuid() == 0

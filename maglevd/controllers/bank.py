@@ -16,8 +16,8 @@ cacheable, so the table's kernels sit in MAX_CONTROLLERS fixed slots (the
 unused ones run zero_current) and `_run` picks one by index.
 """
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from maglevd.controllers import zero_current
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.controllers.registry import make_arrays

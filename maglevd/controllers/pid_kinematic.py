@@ -5,7 +5,6 @@ from the kinematics, paper 001 eq. 13), each commanding its modal input
 u1..u5 (paper 000 eq. 3.1-3.2), which the kinematics decouple.
 """
 from hal.kernel_jit import kernel_jit
-
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import integrates, pid_update

@@ -7,7 +7,6 @@ sensors at the front and rear stabilizers), h4 -> IA, h5 -> IC, h2 -> ID
 are stable; together the coils' cross-coupling spoils them, as paper 001 found.
 """
 from hal.kernel_jit import kernel_jit
-
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import pid_update
 from maglevd.controllers.stages import S_I_CMD, S_REF, S_VEL, begin, finish_currents

@@ -26,8 +26,8 @@ drive (the round-one reason for a model-free filter).  What the law does
 change -- the currents -- enters as a measured input, as for any controller.
 """
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from maglevd.rt.kinematics import modal_from_currents
 
 N_OBS = 3          # per DOF: pose, rate, acceleration bias

@@ -7,7 +7,6 @@
              current loops (current_loop) -> amplifier volts
 """
 from hal.kernel_jit import kernel_jit
-
 from maglevd.controllers.allocation import allocate
 from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.layout import COMMON_GAINS as G

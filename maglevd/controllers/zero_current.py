@@ -1,6 +1,5 @@
 """`controller.type: none` — all amplifier inputs at 0 V (open loop)."""
 from hal.kernel_jit import kernel_jit
-
 from maglevd.rt.array_layout import ArrayLayout
 
 GAINS = ArrayLayout([("dt", 1)])

@@ -12,8 +12,8 @@ import struct
 
 import msgpack
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from hal.rt_clock import monotonic_ns
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.net.zmq_nogil import POLLIN, ZMQ_DONTWAIT, ZMQ_SNDMORE, poll, read, zmq_send

@@ -12,7 +12,6 @@ keeps cycling and monitoring until a reset finds the cause gone.  On stop the
 card's safe output is driven before returning.
 """
 from hal.kernel_jit import kernel_jit
-
 from hal.rt_clock import monotonic_ns, sleep_until_ns
 from maglevd.rt.cycle import closure_jit
 from maglevd.rt.notify import notify

@@ -5,8 +5,8 @@ safe state imposed on the outputs until a reset that finds the cause gone.
     state   float64[N_STATE]   counters, last readings, coil model, the latch
 """
 import numpy as np
-from hal.kernel_jit import kernel_jit
 
+from hal.kernel_jit import kernel_jit
 from hal.stage_names import DOF_NAMES
 from maglevd.rt.array_layout import ArrayLayout
 from maglevd.safety import checks, faults

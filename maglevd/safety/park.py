@@ -9,7 +9,6 @@ meanwhile (the stop lies beyond the travel limit and a lateral sensor reads
 its rail there).  Sensor, coil and non-finite faults never park: 0 V at once.
 """
 from hal.kernel_jit import kernel_jit
-
 from maglevd.safety import faults
 from maglevd.safety.monitor import (
     L_DT, L_PARK, L_PARK_MAX_S, L_PARK_SETTLE_N, L_PARK_SPEED, L_STOP_LATERAL, S_HOLDOFF, S_LATCH, S_PARK_LANDED,
