@@ -15,6 +15,7 @@ command achieved, u_ach = T I, is what the controllers' anti-windup compares
 their command with.
 """
 from hal.kernel_jit import kernel_jit
+from maglevd.rt.kinematics import modal_from_currents
 
 # u = T I (maglevd.rt.kinematics.modal_from_currents), per block: rows modes, columns coils
 LATERAL_T = ((1.0, 1.0), (-1.0, 1.0))                               # u1, u2 <- I1, I2
@@ -22,22 +23,31 @@ VERTICAL_T = ((2.0, 1.0, 1.0), (0.0, 1.0, -1.0), (2.0, -1.0, -1.0))  # u3, u4, u
 
 
 @kernel_jit
-def modal_component(currents, d):
-    """u_d = (T I)_d: the modal command the currents deliver on DOF d."""
-    if d == 0:
-        return currents[0] + currents[1]
-    if d == 1:
-        return currents[1] - currents[0]
-    if d == 2:
-        return 2.0 * currents[2] + currents[3] + currents[4]
-    if d == 3:
-        return currents[3] - currents[4]
-    return 2.0 * currents[2] - currents[3] - currents[4]
+def _t(block, m, c):
+    return LATERAL_T[m][c] if block == 0 else VERTICAL_T[m][c]
 
 
 @kernel_jit
-def _t(block, m, c):
-    return LATERAL_T[m][c] if block == 0 else VERTICAL_T[m][c]
+def modal_component(currents, d):
+    """u_d = (T I)_d: the modal command the currents deliver on DOF d (a row of
+    the block tables, so the anti-windup sees exactly what the allocation solved)."""
+    block, m, first, n = (0, d, 0, 2) if d < 2 else (1, d - 2, 2, 3)
+    u = 0.0
+    for c in range(n):
+        u += _t(block, m, c) * currents[first + c]
+    return u
+
+
+def _check_tables():
+    """The block tables are maglevd.rt.kinematics' T, column by column."""
+    import numpy as np
+    for coil in range(5):
+        i, u = np.zeros(5), np.zeros(5)
+        i[coil] = 1.0
+        getattr(modal_from_currents, "py_func", modal_from_currents)(i, u)     # plain under NUMBA_DISABLE_JIT
+        block, c, modes = (LATERAL_T, coil, range(2)) if coil < 2 else (VERTICAL_T, coil - 2, range(2, 5))
+        if any(u[d] != block[d - modes[0]][c] for d in modes) or any(u[d] != 0.0 for d in range(5) if d not in modes):
+            raise ImportError("maglevd.controllers.allocation: the block tables differ from kinematics' T")
 
 
 @kernel_jit
@@ -101,3 +111,6 @@ def allocate(u, i_max, weights, currents):
             n_fixed += 1
             _solve_block(block, u, weights, currents, fixed, first_mode, first_coil, n)
     return n_fixed
+
+
+_check_tables()
