@@ -39,9 +39,9 @@ from sim_plant.rng import gaussian, gaussian_pair
 from sim_plant.scenario import apply_due_events
 
 # columns of the truth record
-N_TRUTH = 15
-if N_SENSOR != N_COIL:
-    raise ImportError("read_sensors pairs gap sensor j with current monitor j")   # pose (5), pose rates (5), coil currents (5)
+N_TRUTH = 15   # pose (5), pose rates (5), coil currents (5)
+if N_SENSOR != N_COIL:                  # read_sensors pairs gap sensor j with current monitor j
+    raise ImportError("read_sensors pairs gap sensor j with current monitor j")
 
 
 @kernel_jit

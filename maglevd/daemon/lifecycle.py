@@ -224,9 +224,8 @@ class Daemon:
                               int(lg["rotate_mb"] * 1e6), lg["rotate_s"], LogLimits.from_config(self.log_path, lg))
         self.drain.event("config", {"warm_up_s": round(self._compile_s, 3), "controller": NAMES[self.active_index()]})
         self.context = zmq.Context()
-        loop_cpu = host_lock.loop_cpu(self.config["daemon"]["cpu"])
-        self.features["zmq_io_thread"] = tune_io_threads(
-            self.context, self.config["telemetry"]["io_priority"], sorted(set(os.sched_getaffinity(0)) - {loop_cpu}))
+        self.features["zmq_io_thread"] = tune_io_threads(self.context, self.config["telemetry"]["io_priority"],
+                                                         sorted(self._other_cpus()))
         self.control_api = ControlApi(self)
         self.control = ControlServer(self.context, self.control_endpoint, self.control_api)
         path = runtime_dir.ipc_path(self.control_endpoint)
@@ -251,13 +250,18 @@ class Daemon:
         if self.telemetry:
             self.telemetry.start()
 
+    def _other_cpus(self):
+        """This process's CPUs but the one the loop pins itself to (ask before the
+        mask is narrowed)."""
+        return set(os.sched_getaffinity(0)) - {host_lock.loop_cpu(self.config["daemon"]["cpu"])}
+
     def _keep_threads_off_the_loop_cpu(self):
         """The Python threads (created after this) stay off the CPU the loop pins itself to."""
-        cpus = sorted(os.sched_getaffinity(0))
-        others = set(cpus) - {host_lock.loop_cpu(self.config["daemon"]["cpu"])}
+        cpus = set(os.sched_getaffinity(0))
+        others = self._other_cpus()
         if others:
             os.sched_setaffinity(0, others)
-            self._loop_cpu_mask = set(cpus)
+            self._loop_cpu_mask = cpus
             self.features["other_threads"] = f"CPUs {sorted(others)}"
 
     # -- run ---------------------------------------------------------------------------
