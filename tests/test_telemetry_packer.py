@@ -15,6 +15,7 @@ from maglevd.net.sample_packer import SampleTemplate, pack_sample, publish_sampl
 from maglevd.net.telemetry import TelemetryPublisher
 from maglevd.rt.shared import CYCLES, new_status
 from maglevd.rt.wiring import make_loop
+from tests.conftest import free_port
 
 
 @pytest.fixture(scope="module")
@@ -100,4 +101,30 @@ def test_the_kernel_sends_every_step_th_row_on_a_real_socket(loop, tmp_path):
     os.close(wake_fd)
     pub.close(0)
     sub.close(0)
+    ctx.term()
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_stop_after_the_thread_already_saw_the_halt_closes_the_eventfd_once(loop, native):
+    """The publisher runs at SCHED_FIFO and can see the halt and return before
+    stop() writes its wake-up: stop must neither fail then (EBADF) nor leave the
+    fd open, and the fd must stay open while the thread may still poll it."""
+    cfg = defaults()
+    cfg["telemetry"]["endpoint"] = f"tcp://127.0.0.1:{free_port()}"
+    ctx = zmq.Context()
+    ring = np.zeros((64, loop.layout.width))
+    pub = TelemetryPublisher(ctx, cfg, ring, loop.layout, new_status(), 20000.0, loop.state_offsets(), lambda: {})
+    pub.native = native and pub.native
+    fd = pub.wake_fd
+    pub.start()
+    time.sleep(0.05)
+    pub._halt.set()                  # the ordering that raced: the thread returns first
+    pub._halt_flag[0] = 1
+    pub.join(2)
+    assert not pub.is_alive()
+    os.fstat(fd)                     # still open: only its owner closes it
+    pub.stop()
+    with pytest.raises(OSError):
+        os.fstat(fd)
+    pub.stop()                       # twice is harmless
     ctx.term()

@@ -155,8 +155,7 @@ class TelemetryPublisher(threading.Thread):
     def run(self):
         self._raise_priority()
         (self._run_native if self.native else self._run_python)()
-        self.sock.close(0)
-        os.close(self.wake_fd)
+        self.sock.close(0)              # the socket in its own thread (zmq sockets are not thread-safe)
         if self.bridge is not None:
             self.bridge.stop()
 
@@ -207,7 +206,18 @@ class TelemetryPublisher(threading.Thread):
                 self._send(b"maglev/status", self.status_fn())
                 next_status = now + STATUS_PERIOD_NS * 1e-9
 
-    def stop(self):
+    def stop(self, timeout=2.0):
+        """Halt the thread and wait for it; the eventfd is closed here, by its owner,
+        once the thread is gone (the thread runs at SCHED_FIFO and can see the halt
+        and return before this write: closing the fd there made this write fail,
+        or land in whatever file had reused the number)."""
         self._halt.set()
         self._halt_flag[0] = 1
+        if self.wake_fd < 0:                           # stopped already
+            return
         os.eventfd_write(self.wake_fd, 1)              # wake a kernel waiting in poll
+        if self.is_alive():
+            self.join(timeout)
+        if not self.is_alive() and self.wake_fd >= 0:
+            os.close(self.wake_fd)
+            self.wake_fd = -1
