@@ -177,7 +177,10 @@ def generalized_forces(x, p, q):
 
 @plant_jit
 def floor_acceleration(p, t):
-    """Acceleration (a_x, a_z) of the floor and tracks, a sine at floor_freq."""
+    """Acceleration (a_x, a_z) of the floor and tracks, a sine at floor_freq
+    (no sine evaluated on a still floor: four per step were 6 % of a cycle)."""
+    if p[P_FLOOR_AMP_X] == 0.0 and p[P_FLOOR_AMP_Z] == 0.0:
+        return 0.0, 0.0
     w = TWO_PI * p[P_FLOOR_FREQ]
     s = -w * w * math.sin(w * t)
     return p[P_FLOOR_AMP_X] * s, p[P_FLOOR_AMP_Z] * s

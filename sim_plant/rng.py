@@ -1,7 +1,12 @@
 """Deterministic noise source kept in a plain uint64 array (splitmix64).
 
 Kept in the plant's own state rather than numba's global generator so a run
-is bit-identical for a seed whichever thread runs it.
+is bit-identical for a seed whichever thread runs it.  Normal samples come
+from Marsaglia and Tsang's ziggurat (J. Stat. Softw. 5(8), 2000), 128 layers:
+one 64-bit draw and a table lookup for 98.8 % of samples, against a log, a
+square root and a sine or cosine for Box-Muller (ten per sample made 15 % of a
+simulated cycle).  The layer index and the sample's value come from separate
+bits of the draw (Doornik 2005: the original reused the same bits for both).
 """
 import math
 
@@ -39,20 +44,55 @@ def uniform(state):
     return ((next_u64(state) >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
+ZIGGURAT_R = 3.442619855899        # start of the tail (128 layers)
+ZIGGURAT_V = 9.91256303526217e-3   # area of each layer
+
+
+def _ziggurat_tables():
+    """k (acceptance thresholds on |j|, j a signed 32-bit integer), w (value per
+    unit of j) and f (density at the layers' edges), Marsaglia and Tsang's zigset."""
+    m1 = 2147483648.0
+    k, w, f = np.zeros(128, np.int64), np.zeros(128), np.zeros(128)
+    dn = tn = ZIGGURAT_R
+    q = ZIGGURAT_V / math.exp(-0.5 * dn * dn)
+    k[0], k[1] = int(dn / q * m1), 0
+    w[0], w[127] = q / m1, dn / m1
+    f[0], f[127] = 1.0, math.exp(-0.5 * dn * dn)
+    for i in range(126, 0, -1):
+        dn = math.sqrt(-2.0 * math.log(ZIGGURAT_V / dn + math.exp(-0.5 * dn * dn)))
+        k[i + 1] = int(dn / tn * m1)
+        tn = dn
+        f[i] = math.exp(-0.5 * dn * dn)
+        w[i] = dn / m1
+    return k, w, f
+
+
+ZIGGURAT_K, ZIGGURAT_W, ZIGGURAT_F = _ziggurat_tables()
+
+
 @kernel_jit
 def gaussian(state):
-    """Standard normal sample (Box-Muller, one of the pair)."""
-    u1 = uniform(state)
-    u2 = uniform(state)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    """Standard normal sample (ziggurat: Marsaglia and Tsang's RNOR and nfix)."""
+    k, w, f = ZIGGURAT_K, ZIGGURAT_W, ZIGGURAT_F
+    while True:
+        u = next_u64(state)
+        iz = int(u & np.uint64(127))
+        j = np.int64(np.int32(np.uint32(u >> np.uint64(32))))     # signed 32 bits, apart from the index's
+        if abs(j) < k[iz]:
+            return j * w[iz]                          # inside the layer's rectangle: the common case
+        x = j * w[iz]
+        if iz == 0:                                   # the tail beyond R (Marsaglia 1964)
+            while True:
+                xt = -math.log(uniform(state)) / ZIGGURAT_R
+                y = -math.log(uniform(state))
+                if y + y >= xt * xt:
+                    break
+            return ZIGGURAT_R + xt if j > 0 else -ZIGGURAT_R - xt
+        if f[iz] + uniform(state) * (f[iz - 1] - f[iz]) < math.exp(-0.5 * x * x):
+            return x                                  # under the density in the layer's wedge
 
 
 @kernel_jit
 def gaussian_pair(state):
-    """Two independent standard normal samples from one Box-Muller draw (half the
-    cost of two gaussian() calls: one log, one sqrt)."""
-    u1 = uniform(state)
-    u2 = uniform(state)
-    r = math.sqrt(-2.0 * math.log(u1))
-    a = 2.0 * math.pi * u2
-    return r * math.cos(a), r * math.sin(a)
+    """Two independent standard normal samples."""
+    return gaussian(state), gaussian(state)

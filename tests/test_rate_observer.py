@@ -36,6 +36,23 @@ def test_compiled_and_plain_python_give_the_same_numbers():
     assert np.abs(out[0][:, 15:]).max() > 0
 
 
+def test_the_design_is_solved_once_per_arguments_and_each_caller_gets_its_own_arrays():
+    from maglevd.controllers.rate_observer import _observer_design
+    config = defaults()
+    first = gains_for(config)
+    hits = _observer_design.cache_info().hits
+    again = gains_for(config)
+    assert _observer_design.cache_info().hits == hits + 1
+    for a, b in zip(first, again):
+        assert np.array_equal(a, b) and a is not b
+    first[2][:] = 0.0                             # a caller's copy, not the cached design
+    assert np.array_equal(gains_for(config)[2], again[2])
+    o = config["controller"]["observer"]
+    other = observer_gains(o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], [2 * f for f in o["bandwidth_hz"]],
+                           o["bias_hz"], 1.0 / config["loop"]["rate_hz"])
+    assert not np.array_equal(other[2], again[2])
+
+
 def test_the_discrete_model_is_the_continuous_one_over_one_period():
     a, b, dt = -1000.0, 0.6, 5e-5
     ad, bd = discrete_model(a, b, dt)

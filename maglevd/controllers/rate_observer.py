@@ -25,6 +25,8 @@ estimates: the rates the law adapts on cannot move with the estimates they
 drive (the round-one reason for a model-free filter).  What the law does
 change -- the currents -- enters as a measured input, as for any controller.
 """
+import functools
+
 import numpy as np
 
 from hal.kernel_jit import kernel_jit
@@ -56,7 +58,17 @@ def kalman_gain(ad, pose_noise, bandwidth_hz, bias_hz, dt):
 
 
 def observer_gains(accel_per_pose, accel_per_u, pose_noise, bandwidth_hz, bias_hz, dt):
-    """(ad [5, 9], bd [5, 3], l [5, 3]) for the five DOFs, flattened per DOF."""
+    """(ad [5, 9], bd [5, 3], l [5, 3]) for the five DOFs, flattened per DOF (new
+    arrays; the design is solved once per process for each set of arguments: a
+    campaign varies the plant, not the observer's nominal model)."""
+    key = tuple(tuple(float(v) for v in arg) for arg in (accel_per_pose, accel_per_u, pose_noise, bandwidth_hz,
+                                                          bias_hz)) + (float(dt),)
+    return tuple(a.copy() for a in _observer_design(key))
+
+
+@functools.lru_cache(maxsize=64)
+def _observer_design(key):
+    accel_per_pose, accel_per_u, pose_noise, bandwidth_hz, bias_hz, dt = key
     ad, bd, gain = np.zeros((5, 9)), np.zeros((5, 3)), np.zeros((5, 3))
     for j in range(5):
         a_d, b_d = discrete_model(accel_per_pose[j], accel_per_u[j], dt)
