@@ -71,3 +71,24 @@ def test_a_coil_fault_can_be_reset_once_the_coil_is_back():
     rows, _ = run_rows(config, int(0.8 * RATE), 0, loop)
     assert faults.NAMES[int(loop.safety[1][S_LATCH])] == "coil_mismatch"
     assert try_reset(loop.safety[0], loop.safety[1])
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_lateral_rail_is_explained_by_the_stop_only_while_the_vertical_sensors_are_live(compiled):
+    """A vertical sensor whose code repeated once is live (its noise spans a few
+    codes); one unchanged for half the stuck check's time is not: then a lateral
+    sensor at its rail is not explained by a stop, and a reset must wait."""
+    from maglevd.safety.monitor import (L_STOP_LATERAL, L_STUCK_N, S_CHANNEL, S_LAST_GAP, S_STUCK, build_limits,
+                                        cause_present, new_state)
+    present = cause_present if compiled else cause_present.py_func
+    config = defaults()
+    lim, state = build_limits(config), new_state()
+    state[S_LATCH] = faults.SENSOR_STUCK
+    state[S_CHANNEL] = 0                                     # h1, a lateral sensor
+    state[S_LAST_GAP] = -lim[L_STOP_LATERAL]                 # at its rail: on the stop
+    for j in (1, 3, 4):
+        state[S_STUCK + j] = 1.0                             # each vertical code repeated once
+    state[S_STUCK + 0] = lim[L_STUCK_N]                      # the lateral one has been stuck (at the rail)
+    assert not present(lim, state)
+    state[S_STUCK + 3] = 0.5 * lim[L_STUCK_N]                # a vertical sensor frozen for half the stuck time
+    assert present(lim, state)

@@ -162,11 +162,14 @@ def _active(state, start, channel):
 
 
 @kernel_jit
-def _vertical_sensors_live(state):
-    """The vertical gap sensors are in range and not stuck: the carrier is seen."""
+def _vertical_sensors_live(lim, state):
+    """The vertical gap sensors are in range and not stuck: the carrier is seen.
+    Not stuck: the code has not stayed the same for half the stuck check's time
+    (one repeated code is normal: a live sensor's noise spans a few codes, and
+    two samples in a row share one about a quarter of the time)."""
     for j in range(5):
         if j != LATERAL_SENSORS[0] and j != LATERAL_SENSORS[1]:
-            if state[S_RANGE + j] > 0.0 or state[S_STUCK + j] > 0.0:
+            if state[S_RANGE + j] > 0.0 or state[S_STUCK + j] >= 0.5 * lim[L_STUCK_N]:
                 return False
     return True
 
@@ -180,7 +183,7 @@ def explained_by_a_stop(lim, state, ch):
     again once the lift-off hold-off after the reset ends.)"""
     if ch != LATERAL_SENSORS[0] and ch != LATERAL_SENSORS[1]:
         return False
-    return abs(state[S_LAST_GAP + ch]) >= lim[L_STOP_LATERAL] - RAIL_TOLERANCE and _vertical_sensors_live(state)
+    return abs(state[S_LAST_GAP + ch]) >= lim[L_STOP_LATERAL] - RAIL_TOLERANCE and _vertical_sensors_live(lim, state)
 
 
 @kernel_jit
