@@ -25,22 +25,31 @@ import hal  # noqa: E402,F401  (before numpy: one BLAS thread, as in maglevd's o
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-START = ("import time; t0 = time.perf_counter()\n"
+START = ("import sys\n"
          "from maglevd.config.loader import load\n"
          "from maglevd.campaign.run_one import simulate\n"
          "c = load('configs/default.yaml')\n"
          "simulate(c, 1 / c['loop']['rate_hz'])\n"
-         "print(time.perf_counter() - t0)\n")
+         "sys.stdout.write('first sample\\n'); sys.stdout.flush()\n")
+
+
+def _one_start():
+    """Seconds from spawning the interpreter to its line after the first sample, and
+    to its exit (the interpreter's teardown is not start-up, but is shown)."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen([sys.executable, "-c", START], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    line = p.stdout.readline()
+    t_first = time.perf_counter() - t0
+    p.communicate()
+    if p.returncode != 0 or line != "first sample\n":
+        raise SystemExit(f"bench_campaign: the start-up probe failed (exit {p.returncode})")
+    return t_first, time.perf_counter() - t0
 
 
 def start_to_first_sample():
-    subprocess.run([sys.executable, "-c", START], cwd=REPO, check=True, capture_output=True)    # warm the cache
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", START], cwd=REPO, check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    _one_start()                                 # warm the cache
+    times = [_one_start() for _ in range(5)]
+    return statistics.median(t for t, _ in times), statistics.median(t for _, t in times)
 
 
 PLAIN = ("import sys, time\n"
@@ -137,7 +146,8 @@ def main():
     sim_total = a.runs * a.seconds
     ideal = sim_total / speed[fidelities[0][0]] / a.workers
     ideal_runs = serial_s / a.workers            # the same runs' own per-core speed
-    print(f"process start to first simulated sample, warm cache: {start_s:.2f} s (median of 5; target <= 1 s)")
+    print(f"process start to first simulated sample, warm cache: {start_s[0]:.2f} s (median of 5; target <= 1 s); "
+          f"to the process's exit {start_s[1]:.2f} s")
     names = ("X m", "theta rad", "Z m", "phi rad", "psi rad")
     print("per-core speed, loop alone, 20 kHz, adaptive controller (median of 7, interleaved; target >= 30x), and the "
           "max |pose - 4-substep per-stage RK4| over 0.2 s of the Table II transient:")

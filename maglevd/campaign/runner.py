@@ -9,6 +9,7 @@ a lost worker are retried (`retries`).  The loop's kernels release the GIL, so a
 running task never starves the worker's heartbeat.
 """
 import os
+import pickle
 import socket
 import time
 
@@ -57,6 +58,18 @@ def run_batch(batch, duration_s, log_dir, keep, limits):
             run_sim(config, duration_s, os.path.join(log_dir, f"run-{run_id}.mcap"), progress=False)
         rows.append(row)
     return rows
+
+
+def packed(batch):
+    """A batch as one pickle: Client.submit walks list, tuple and dict arguments
+    looking for futures, and walking every run's whole config was 10 % of a core
+    in the client process (py-spy), taken from the workers beside it."""
+    return pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def run_packed_batch(batch_pickle, duration_s, log_dir, keep, limits):
+    """run_batch on a batch made by packed()."""
+    return run_batch(pickle.loads(batch_pickle), duration_s, log_dir, keep, limits)
 
 
 def warm_configs(runs):
@@ -111,8 +124,8 @@ def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, re
     if batch_size is None:
         batch_size = auto_batch(len(valid), len(client.nthreads()))
     batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
-    futures = [client.submit(run_batch, [(r.run_id, r.seed, r.params, r.config) for r in b], camp.duration_s,
-                             log_dir, keep, camp.limits, retries=retries, pure=False) for b in batches]
+    futures = [client.submit(run_packed_batch, packed([(r.run_id, r.seed, r.params, r.config) for r in b]),
+                             camp.duration_s, log_dir, keep, camp.limits, retries=retries, pure=False) for b in batches]
     n_done, n_failed = len(done_ids) + len(invalid), len(invalid)
     if on_rows:
         on_rows(n_done, n_failed)

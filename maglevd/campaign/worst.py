@@ -72,7 +72,7 @@ def search(camp, design, client, trials, batch, on_progress=None):
     """(worst row, its params, every evaluated row)."""
     import optuna
 
-    from maglevd.campaign.runner import run_batch
+    from maglevd.campaign.runner import packed, run_packed_batch
     from maglevd.campaign.spec import _grid_points
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     bounds = box(design, camp.base)
@@ -93,8 +93,8 @@ def search(camp, design, client, trials, batch, on_progress=None):
                 continue
             rows.append(None)
             jobs.append((len(rows) - 1, (run.run_id, run.seed, params, run.config)))
-        futures = [(at, client.submit(run_batch, [job], camp.duration_s, "", "", camp.limits, pure=False, retries=2))
-                   for at, job in jobs]
+        futures = [(at, client.submit(run_packed_batch, packed([job]), camp.duration_s, "", "", camp.limits,
+                                      pure=False, retries=2)) for at, job in jobs]
         for at, f in futures:
             rows[at] = f.result()[0]
         evaluated.extend(rows)
