@@ -11,7 +11,8 @@ from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal, l
 
 GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST)])
 # the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
-STATE = COMMON_STATE.extend([("lateral", 6), ("d_a", 3), ("d_b", 3), ("v_hat", 3), ("d_c", 12), ("s", 5)])
+# (d_ab: the D_A then the D_B diagonal; one message carries at most 15 fields)
+STATE = COMMON_STATE.extend([("lateral", 6), ("d_ab", 6), ("v_hat", 3), ("d_c", 12), ("s", 5)])
 G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
 S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
 G_DT = COMMON_GAINS.offset("dt")

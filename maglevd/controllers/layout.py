@@ -15,6 +15,8 @@ COMMON_GAINS = ArrayLayout([
     ("ref", 5),                 # reference pose (m, rad)
     ("exc", 7),                 # excitation: dof, kind, amplitude, f0, f1, start, duration
     ("ref_rate", 5),            # m/s, rad/s: the reference follows a change at most this fast; 0 = a step
+    ("ref_sync", 1),            # 1: every DOF's ramp of one move ends together (reference.py)
+    ("ref_decel", 1),           # fraction of a ramp's time spent decelerating to rest at its end
     ("rates", 1),               # pose rates from: 0 the velocity filter, 1 the observer (rate_observer)
     ("obs_ad", 45),             # observer: discrete model per DOF (3x3, row-major)
     ("obs_bd", 15),             # observer: input column per DOF (per measured modal A)
@@ -33,4 +35,5 @@ COMMON_STATE = ArrayLayout([
     ("cur_int", 5),             # current loop integrators (V)
     ("started", 1),             # 1 once the filters are initialised
     ("obs", 15),                # observer estimates per DOF: pose, rate, acceleration bias
+    ("ref_move", 11),           # the reference's move under way: start (5), goal (5), elapsed s (reference.M_*)
 ])

@@ -8,15 +8,19 @@ from hal.kernel_jit import kernel_jit
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import integrates, pid_update
-from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
+from maglevd.controllers.reference import M_GOAL
+from maglevd.controllers.stages import (S_I_CMD, S_OBS, S_REF, S_REF_MOVE, S_U, S_VEL, begin, finish_modal,
+                                        load_feedforward)
 
 GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
-                             ("bang_level", 5), ("estimated_pose", 1), ("integration_band", 5)])
+                             ("bang_level", 5), ("estimated_pose", 1), ("integration_band", 5),
+                             ("hold_while_moving", 5)])
 STATE = COMMON_STATE.extend([("integrator", 5)])
 G_KP, G_KI, G_KD, G_ZMAX = GAINS.offset("kp"), GAINS.offset("ki"), GAINS.offset("kd"), GAINS.offset("z_max")
 G_BANG_T, G_BANG_L = GAINS.offset("bang_threshold"), GAINS.offset("bang_level")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the error from the observer's pose (rate_observer)
 G_INT_BAND = GAINS.offset("integration_band")    # integral separation (pid_law): 0 = always integrate
+G_HOLD = GAINS.offset("hold_while_moving")       # per DOF, 1: no integration while its reference moves
 S_INTEGRATOR = STATE.offset("integrator")
 G_DT = COMMON_GAINS.offset("dt")
 
@@ -33,8 +37,12 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     dt = gains[G_DT]
     estimated = gains[G_EST_POSE] == 1.0
     for d in range(5):
+        # while the reference is on its way the error is the loop's lag behind a ramp: integrated,
+        # it overshoots at the end (the static load is the observer's feedforward meanwhile)
+        moving = gains[G_HOLD + d] != 0.0 and state[S_REF + d] != state[S_REF_MOVE + M_GOAL + d]
+        ki = 0.0 if moving else gains[G_KI + d]
         state[S_U + d] = pid_update(_error(pose, state, d, estimated), -state[S_VEL + d], gains[G_KP + d],
-                                    gains[G_KI + d], gains[G_KD + d], gains[G_ZMAX + d], dt, state,
+                                    ki, gains[G_KD + d], gains[G_ZMAX + d], dt, state,
                                     S_INTEGRATOR + d, gains[G_INT_BAND + d], gains[G_BANG_T + d],
                                     gains[G_BANG_L + d])
     load_feedforward(gains, state)
@@ -64,6 +72,7 @@ def fill_gains(config, gains):
         gains[GAINS.slice(name)] = pid[name]
     c = config["controller"]
     gains[GAINS.slice("integration_band")] = pid["integration_band"]
+    gains[GAINS.slice("hold_while_moving")] = pid["hold_while_moving"]
     gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and c["observer"]["pose"] == "estimated" else 0.0
     bang = config["controller"]["pid"]["bang_bang"]
     if bang["enabled"]:

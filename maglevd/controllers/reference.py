@@ -8,6 +8,18 @@ at the measured pose on one with a rate (a soft start: a stage released away
 from its setpoint, as from paper 000's Table II offsets, is brought there at
 that rate instead of by a step the coils cannot follow with a payload on).
 
+Coordinated (sync = 1): every ramping DOF of one move ends at the same time,
+the slowest one's, as a machine tool interpolates its axes (LinuxCNC's
+coordinated moves).  Each magnet then travels a straight line to its
+operating point instead of down on the faster DOF and back up on the slower
+one, so no coil is asked for more than the move needs (IA, which lifts two
+magnets, is the one that saturates with a payload).  The move's rates are
+planned when it starts (the first sample, or a new set of offsets).
+
+A ramp that ends at full speed asks the coils to stop the carrier at once:
+with a payload on weak magnets that overshoots.  `decel` (0..1) ends each
+ramp with a constant deceleration over that fraction of its time.
+
 Excitation (for closed-loop frequency responses): kind 1 = logarithmic chirp
 from f0 to f1 Hz over the duration (equal time per decade, so the low
 frequencies get as many periods as the high ones), kind 2 = sine at f0;
@@ -18,21 +30,64 @@ import math
 from hal.kernel_jit import kernel_jit
 
 EXC_DOF, EXC_KIND, EXC_AMP, EXC_F0, EXC_F1, EXC_START, EXC_DURATION = range(7)
+M_START, M_GOAL, M_ELAPSED = 0, 5, 10          # the move under way (COMMON_STATE's ref_move)
+N_MOVE = 11
 CHIRP, SINE = 1, 2
 
 
 @kernel_jit
-def reference(t, ref0, exc, ref, rate, dt, started, pose):
+def profile(tau, decel):
+    """Fraction of a move done at tau (0..1 of its duration): constant speed, then
+    (decel > 0) a constant deceleration to rest over the last `decel` of the
+    time -- a ramp that arrives at rest instead of at full speed."""
+    if tau >= 1.0:
+        return 1.0
+    speed = 1.0 / (1.0 - 0.5 * decel)
+    if tau <= 1.0 - decel:
+        return speed * tau
+    u = tau - (1.0 - decel)
+    return speed * ((1.0 - decel) + u - u * u / (2.0 * decel))
+
+
+@kernel_jit
+def move_duration(move, rate, decel, i):
+    """Seconds DOF i's part of the move takes at its own rate (the cruise at
+    `rate`, longer by the deceleration)."""
+    if rate[i] <= 0.0:
+        return 0.0
+    return abs(move[M_GOAL + i] - move[M_START + i]) / rate[i] / (1.0 - 0.5 * decel)
+
+
+@kernel_jit
+def reference(t, ref0, exc, ref, rate, sync, decel, dt, started, pose, move):
+    """This sample's reference into ref.  move: float64[N_MOVE], the move under
+    way: start[5], goal[5], elapsed (s); a new one starts on the first sample
+    and whenever the offsets ref0 change."""
     dof = int(exc[EXC_DOF])
+    moved = not started
     for i in range(5):
         if not started and rate[i] > 0.0 and dof < 0:
             ref[i] = pose[i]                    # the soft start
         elif not started or rate[i] <= 0.0 or dof >= 0:
             ref[i] = ref0[i]
-        else:                                   # slew-rate limited towards the offsets
-            step = ref0[i] - ref[i]
-            lim = rate[i] * dt
-            ref[i] += min(max(step, -lim), lim)
+        if move[M_GOAL + i] != ref0[i]:
+            moved = True
+    if moved:
+        for i in range(5):
+            move[M_START + i] = ref[i]
+            move[M_GOAL + i] = ref0[i]
+        move[M_ELAPSED] = 0.0
+    if started and dof < 0:                     # along the move towards the offsets
+        move[M_ELAPSED] += dt
+        longest = 0.0
+        if sync:
+            for i in range(5):
+                longest = max(longest, move_duration(move, rate, decel, i))
+        for i in range(5):
+            if rate[i] > 0.0:
+                d = longest if sync else move_duration(move, rate, decel, i)
+                f = profile(move[M_ELAPSED] / d, decel) if d > 0.0 else 1.0
+                ref[i] = move[M_START + i] + (move[M_GOAL + i] - move[M_START + i]) * f
     if dof < 0:
         return
     tau = t - exc[EXC_START]

@@ -39,6 +39,8 @@ def _fill_common(config, gains):
     g("i_max")[:] = cl["current_limit"]
     g("ref")[:] = [c["reference"][n] for n in DOF_NAMES]
     g("ref_rate")[:] = [c["reference_rate"][n] for n in DOF_NAMES]
+    g("ref_sync")[:] = 1.0 if c["reference_coordinated"] else 0.0
+    g("ref_decel")[:] = c["reference_deceleration"]
     if c["rates"] == "observer":
         from maglevd.controllers.rate_observer import observer_gains
         o = c["observer"]

@@ -31,7 +31,7 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v3 o
 
 # the soft start's rates: a payload up to 90 % of the static limit is held from the
 # Table II offsets (README, "Headroom"); X and theta keep their step
-REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.025, "phi": 0.15, "psi": 0.13}
+REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.025, "phi": 0.15, "psi": 0.15}
 
 SECTIONS = {
     "controller": {
@@ -89,6 +89,14 @@ SECTIONS = {
                                        "with a rate starts from the measured pose (a soft start); 0 = a step",
                                        min=0.0)
                            for name in DOF_NAMES},
+        "reference_coordinated": Param(False, "bool", "", "a move's ramps all end together, in the slowest "
+                                       "DOF's time (each magnet travels a straight line; controllers/reference.py); "
+                                       "false: each DOF at its own reference_rate.  Off by default: all DOFs "
+                                       "then stop at once, which from the Table II offsets with a payload "
+                                       "saturates IA (Monte Carlo 82 % against 94 %, README)"),
+        "reference_deceleration": Param(0.4, "float", "", "the fraction of each ramp's time spent decelerating "
+                                        "to rest at its end (0: the ramp ends at full speed, and the coils must "
+                                        "stop the carrier at once)", min=0.0, max=1.0),
         "excitation": {
             "dof": Param("none", "str", "", "DOF the reference excitation is added to", choices=("none",) + DOF_NAMES),
             "kind": Param("chirp", "str", "", "logarithmic chirp f0->f1, or sine at f0", choices=("chirp", "sine")),
@@ -109,6 +117,11 @@ SECTIONS = {
                                           "from the Table II offsets it takes theta's overshoot from 0.59 to "
                                           "0.07 mrad, phi's from 0.20 to 0.07.  Z and psi keep theirs",
                                           length=5, min=0.0),
+                "hold_while_moving": Param([0.0, 0.0, 0.0, 1.0, 0.0], "floats", "", "per DOF, 1: no "
+                                           "integration while its reference ramps (controllers/reference.py): "
+                                           "the lag behind a ramp, integrated, is an overshoot at its end.  phi "
+                                           "only: Z and psi carry a payload's load and moment during the move "
+                                           "(Monte Carlo, README)", length=5, min=0.0, max=1.0),
             },
             "naive": {           # sensor j -> nearest coil, A per m of sensor reading
                 "kp": Param(NAIVE_KP, "floats", "A/m", "sensors 1..5", length=5, min=0.0),
