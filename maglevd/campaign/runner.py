@@ -19,10 +19,14 @@ from distributed import Client, LocalCluster, WorkerPlugin, as_completed
 from maglevd.campaign.limits import meets
 
 FLUSH_S = 1.0           # finished rows are written as one Parquet part at most this often
-# the embedded cluster's workers: no statistical profiler (it takes the GIL from the
-# running task every 10 ms to walk its stack)
-WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
-TASKS_PER_WORKER = 8
+# the embedded cluster: no statistical profiler in the workers (it takes the GIL
+# from the running task every 10 ms to walk its stack), and every process's event
+# loop ticking every 0.5 s instead of 20 ms, the nannies' memory monitor every 1 s
+# instead of 0.1 s: on 2 cores the client, scheduler and nannies share them with
+# the workers (measured: 1.43x -> 1.73x one process; the client's CPU 0.31 -> 0.18 s)
+CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "500ms",
+                  "distributed.worker.memory.monitor-interval": "1s"}
+TASKS_PER_WORKER = 4       # 400 runs on 2 workers: 50 a task (against 25: 1.71-1.82x one process, not 1.59-1.74x)
 MAX_BATCH = 64
 
 
@@ -90,10 +94,10 @@ def open_client(scheduler=None, workers=None):
     import importlib.util
     n = workers or os.cpu_count() or 1
     has_dashboard = importlib.util.find_spec("bokeh") is not None       # the dashboard needs bokeh
-    with dask.config.set(WORKER_CONFIG):
+    with dask.config.set(CLUSTER_CONFIG):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, silence_logs=40,
                                dashboard_address="127.0.0.1:0" if has_dashboard else None)
-    client = Client(cluster)
+        client = Client(cluster)
     client.has_dashboard = has_dashboard
     return client, f"embedded LocalCluster, {n} worker process(es)"
 
