@@ -93,3 +93,16 @@ def test_the_pid_holds_a_held_dofs_integrator_while_its_reference_moves():
     assert np.all(z_phi[:moving[-1]] == 0.0)
     assert np.any(z_phi[moving[-1] + 2:] != 0.0)
     assert np.any(z_z[:moving[-1]] != 0.0)
+
+
+def test_an_excitation_is_not_a_move_the_held_integrator_runs():
+    """With a chirp on phi (the closed-loop frequency response) phi's reference is
+    never at the move's goal, but its integrator must run: the measured loop is
+    the designed one."""
+    from maglevd.config.loader import load
+    from maglevd.controllers.pid_kinematic import S_INTEGRATOR
+    from tests.conftest import REPO, run_rows
+    config = load(f"{REPO}/configs/default.yaml", ["controller.type=pid", "controller.excitation.dof=phi",
+                                                    "controller.excitation.start=0.0", "plant.sensor_noise=0.0"])
+    rows, loop = run_rows(config, 2000)
+    assert np.any(rows[:, loop.layout.ctrl][1000:, S_INTEGRATOR + 3] != 0.0)

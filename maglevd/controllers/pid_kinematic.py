@@ -8,7 +8,7 @@ from hal.kernel_jit import kernel_jit
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import integrates, pid_update
-from maglevd.controllers.reference import M_GOAL
+from maglevd.controllers.reference import EXC_DOF, M_GOAL
 from maglevd.controllers.stages import (S_I_CMD, S_OBS, S_REF, S_REF_MOVE, S_U, S_VEL, begin, finish_modal,
                                         load_feedforward)
 
@@ -22,7 +22,7 @@ G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the error from the observe
 G_INT_BAND = GAINS.offset("integration_band")    # integral separation (pid_law): 0 = always integrate
 G_HOLD = GAINS.offset("hold_while_moving")       # per DOF, 1: no integration while its reference moves
 S_INTEGRATOR = STATE.offset("integrator")
-G_DT = COMMON_GAINS.offset("dt")
+G_DT, G_EXC = COMMON_GAINS.offset("dt"), COMMON_GAINS.offset("exc")
 
 
 @kernel_jit
@@ -39,7 +39,9 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
     for d in range(5):
         # while the reference is on its way the error is the loop's lag behind a ramp: integrated,
         # it overshoots at the end (the static load is the observer's feedforward meanwhile)
-        moving = gains[G_HOLD + d] != 0.0 and state[S_REF + d] != state[S_REF_MOVE + M_GOAL + d]
+        # (an excitation is not a move: its loop is the one being measured)
+        moving = gains[G_HOLD + d] != 0.0 and gains[G_EXC + EXC_DOF] < 0.0 and \
+            state[S_REF + d] != state[S_REF_MOVE + M_GOAL + d]
         ki = 0.0 if moving else gains[G_KI + d]
         state[S_U + d] = pid_update(_error(pose, state, d, estimated), -state[S_VEL + d], gains[G_KP + d],
                                     ki, gains[G_KD + d], gains[G_ZMAX + d], dt, state,
