@@ -47,6 +47,7 @@ CONTROLLERS = [
     ("adaptive, round one", None, dict(ROUND_ONE, **{"controller.type": "adaptive",
                                                       "controller.adaptive.gamma.v3": 1e4})),
     ("adaptive, paper gains", "configs/paper000.yaml", {}),
+    ("adaptive fast", "configs/adaptive_fast.yaml", {}),
     ("pid kinematic", None, {"controller.type": "pid", "controller.partition": "kinematic"}),
     ("pid kinematic, round one", None, dict(ROUND_ONE, **{"controller.type": "pid"})),
     ("pid fast", "configs/pid_fast.yaml", {}),
@@ -154,22 +155,25 @@ def bandwidths(workdir, duration):
 
 
 def margins():
-    """The kinematic PID designs on the linear model (maglevd.design.modal_loop, python-control):
-    per DOF the gain margins up and down and the phase margin, broken at the plant input one
-    loop at a time, and the -3 dB bandwidth.  The adaptive law has no fixed linear loop."""
+    """The kinematic PID designs, and the adaptive ones frozen at their nominal estimates,
+    on the linear model (maglevd.design.modal_loop, python-control): per DOF the gain
+    margins up and down and the phase margin, broken at the plant input one loop at a
+    time, and the -3 dB bandwidth."""
     import warnings
-    from maglevd.design.modal_loop import pid_design_figures
+    from maglevd.design.modal_loop import adaptive_design_figures, pid_design_figures
     print()
-    print("Linear-model margins of the kinematic PID designs (broken at the plant input, one loop at a time): "
-          "gain margin up / down dB, phase margin deg, -3 dB Hz")
+    print("Linear-model margins (broken at the plant input, one loop at a time; the adaptive law at its "
+          "nominal estimates, modal_loop.adaptive_equivalent_pid): gain margin up / down dB, phase margin deg, "
+          "-3 dB Hz")
     print(f"{'':27s}" + "".join(f"{d:>22s}" for d in DOFS))
     for label, cfg, overrides in CONTROLLERS:
         config = _config("configs/default.yaml", cfg, overrides)
-        if config["controller"]["type"] != "pid" or config["controller"]["partition"] != "kinematic":
+        kind = config["controller"]["type"]
+        if kind == "pid" and config["controller"]["partition"] != "kinematic":
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            loops, _ = pid_design_figures(config)
+            loops, _ = (adaptive_design_figures if kind == "adaptive" else pid_design_figures)(config)
         print(f"{label:27s}" + "".join(f"  {f['gm_up_db']:5.1f}/{f['gm_down_db']:4.1f} {f['pm_deg']:4.0f} "
                                        f"{f['bandwidth_hz']:5.0f}" for f in loops))
 

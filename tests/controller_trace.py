@@ -32,6 +32,8 @@ def main(path):
     config = defaults()
     config["controller"]["excitation"].update(dof="Z", amplitude=1e-5)
     result = {m.__name__.rsplit(".", 1)[-1]: trace(m, config) for m in (adaptive, pid_kinematic, pid_naive)}
+    config["controller"]["adaptive"]["estimated_pose"] = True          # the law on the observer's pose
+    result["adaptive_estimated_pose"] = trace(adaptive, config)
     np.savez(path, **result)
 
 

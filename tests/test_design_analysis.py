@@ -85,3 +85,34 @@ def test_the_shipped_lqr_config_is_what_the_script_prints_and_is_quieter_at_the_
         assert a["bandwidth_hz"] == pytest.approx(b["bandwidth_hz"], abs=3.0)
         assert a["gm_down_db"] >= 6.0 and a["pm_deg"] >= 35.0
     assert all(v_lqr < 0.8 * v_pp for v_lqr, v_pp in zip(volts_lqr, volts_pp))
+
+
+def test_the_adaptive_law_at_its_nominal_estimates_is_the_equivalent_pid():
+    """adaptive_equivalent_pid: one step of the law at its initial estimates, with the
+    adaptation off, commands -(kp - g_v) y - kd y' per DOF (the g_v share of kp comes
+    through the disturbance estimate, v' = g_v s, as does ki = g_v lam); and the fast
+    adaptive design has the margins and the bandwidth on the linear model."""
+    from maglevd.controllers.adaptive import GAINS, S_EST, STATE, fill_gains, init_state
+    from maglevd.controllers.adaptive_law import EST_DC, EST_LATERAL, EST_V, LAW_LAM, LAW_LAM1, N_EST, adaptive_law
+    from maglevd.design.modal_loop import adaptive_design_figures, adaptive_equivalent_pid
+    config = load(f"{REPO}/configs/adaptive_fast.yaml")
+    kp, ki, kd = adaptive_equivalent_pid(config)
+    gains, state = np.zeros(GAINS.size), np.zeros(STATE.size)
+    fill_gains(config, gains)
+    init_state(gains, state)
+    law, est0, gamma = gains[GAINS.slice("law")], gains[GAINS.slice("initial")], gains[GAINS.slice("gamma")]
+    dt = 1.0 / config["loop"]["rate_hz"]
+    for d in range(5):
+        est = state[S_EST:S_EST + N_EST].copy()
+        est[EST_DC:] = 0.0                                # the cross terms are left out of the single loops
+        pose, vel, s, u = np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5)
+        pose[d], vel[d] = 1e-6, 1e-5
+        adaptive_law(pose, vel, np.zeros(5), law, np.zeros(N_EST), est0, est, dt, s, u)
+        g_v = gamma[EST_LATERAL + 3 * d + 2] if d < 2 else gamma[EST_V + d - 2]
+        lam = law[LAW_LAM + d] if d < 2 else law[LAW_LAM1 + d - 2]
+        assert u[d] == pytest.approx(-(kp[d] - g_v) * pose[d] - kd[d] * vel[d], rel=1e-9)
+        assert ki[d] == pytest.approx(g_v * lam, rel=1e-12)
+    loops, volts = adaptive_design_figures(config)
+    assert all(f["stable"] and f["gm_down_db"] >= 6.0 and f["gm_up_db"] >= 6.0 and f["pm_deg"] >= 35.0
+               for f in loops)
+    assert min(f["bandwidth_hz"] for f in loops) >= 100.0 and max(volts) < 0.5

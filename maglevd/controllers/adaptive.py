@@ -7,13 +7,14 @@ from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
-from maglevd.controllers.stages import S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
+from maglevd.controllers.stages import S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
-GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST)])
+GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1)])
 # the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
 # (d_ab: the D_A then the D_B diagonal; one message carries at most 15 fields)
 STATE = COMMON_STATE.extend([("lateral", 6), ("d_ab", 6), ("v_hat", 3), ("d_c", 12), ("s", 5)])
 G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
+G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the law sees the observer's pose (rate_observer)
 S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
 G_DT = COMMON_GAINS.offset("dt")
 
@@ -21,6 +22,8 @@ G_DT = COMMON_GAINS.offset("dt")
 @kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
     begin(t, pose, coil_currents, gains, state)
+    if gains[G_EST_POSE] == 1.0:
+        pose = state[S_OBS:S_OBS + 15:3]           # the observer's pose: y of (y, y', d) per DOF
     adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
                  gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
                  state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5])
@@ -59,6 +62,8 @@ def fill_gains(config, gains):
     law[11] = a["projection"]
     law[12] = a["sigma"]
     law[13:18] = a["dead_zone"]
+    c = config["controller"]
+    gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and a["estimated_pose"] else 0.0
     gamma = gains[GAINS.slice("gamma")]
     initial = gains[GAINS.slice("initial")]
     for k, name in enumerate(ESTIMATE_NAMES):

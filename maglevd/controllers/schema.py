@@ -148,6 +148,9 @@ SECTIONS = {
                            "0 = off", min=0.0),
             "dead_zone": Param([0.0] * 5, "floats", "m/s, rad/s", "no adaptation while |s| is below", length=5,
                                min=0.0),
+            "estimated_pose": Param(False, "bool", "", "the law works on the observer's pose (its errors and its "
+                                    "model terms) instead of the measured one, with controller.rates: observer.  "
+                                    "Less noise, more lag: what configs/adaptive_fast.yaml needs"),
             "gamma": {name: Param(value, "float", "", "adaptation gain", min=0.0)
                       for name, value in ADAPTIVE_GAMMA.items()},
             "initial": {name: Param(value, "float", "", "initial estimate (the nominal model)")

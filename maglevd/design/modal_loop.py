@@ -136,13 +136,58 @@ def rates_model(config, j, dt):
 def pid_design_figures(config):
     """Per DOF the loop figures of the config's kinematic PID, and per coil the
     predicted rms amplifier volts at rest from the sensor noise (one loop at a time)."""
+    c = config["controller"]
+    pid = c["pid"]["kinematic"]
+    estimated = c["rates"] == "observer" and c["observer"]["pose"] == "estimated"
+    return design_figures(config, pid["kp"], pid["ki"], pid["kd"], estimated)
+
+
+def adaptive_equivalent_pid(config):
+    """(kp, ki, kd) per DOF of paper 000's adaptive law frozen at its initial
+    estimates (the nominal model), as a PID on e = r - y (r = 0), in modal A:
+      lateral (eq. 3.9):   u = -(b (lam^2 e' + 2 lam y') + a y + v),  e' = y - r
+                           kp = b lam^2 + a + g_v, kd = 2 lam b, ki = g_v lam
+      vertical (eq. 3.13): u = D_A y - D_B (G_P e' + G_D y') - v
+                           kp = D_B G_P - D_A + g_v, kd = D_B G_D, ki = g_v Lam1
+    with v' = g_v s, s = y' + lam e' (lam = Lam1 vertically): the disturbance
+    estimate is the integrator, and its g_v y' share a proportional term.  The
+    other estimates are held (their adaptation is not a linear loop) and the
+    D_C cross terms left out, one loop at a time as for the PID."""
+    from maglevd.controllers.adaptive import lam1
+    a = config["controller"]["adaptive"]
+    est, gamma = a["initial"], a["gamma"]
+    kp, ki, kd = [], [], []
+    for lam, k, b, v in ((a["lambda_x"], "a11", "b11", "v1"), (a["lambda_theta"], "a22", "b22", "v2")):
+        kp.append(est[b] * lam * lam + est[k] + gamma[v])
+        kd.append(2.0 * lam * est[b])
+        ki.append(gamma[v] * lam)
+    for i, name in enumerate(("Z", "phi", "psi")):
+        gp, gd = a["gp"][i], a["gd"][i]
+        lam = lam1(gp, gd)[0]
+        db, da, g_v = est["DB_" + name], est["DA_" + name], gamma["v" + str(3 + i)]
+        kp.append(db * gp - da + g_v)
+        kd.append(db * gd)
+        ki.append(g_v * lam)
+    return kp, ki, kd
+
+
+def adaptive_design_figures(config):
+    """pid_design_figures for the adaptive law at its nominal estimates (adaptive_equivalent_pid)."""
+    c = config["controller"]
+    estimated = c["rates"] == "observer" and c["adaptive"]["estimated_pose"]
+    return design_figures(config, *adaptive_equivalent_pid(config), estimated)
+
+
+def design_figures(config, kp, ki, kd, estimated):
+    """Per DOF the loop figures of modal PID gains kp, ki, kd (5 each) on the config's
+    plant model, rate estimator and current loops, and per coil the predicted rms
+    amplifier volts at rest from the sensor noise (one loop at a time)."""
     from maglevd.rt.kinematics import currents_from_modal
     c = config["controller"]
     dt = 1.0 / config["loop"]["rate_hz"]
-    pid, o, cl = c["pid"]["kinematic"], c["observer"], c["current_loop"]
+    o, cl = c["observer"], c["current_loop"]
     wc = 2 * math.pi * cl["bandwidth_hz"]
-    estimated = c["rates"] == "observer" and o["pose"] == "estimated"
-    loops = [loop_figures(o["accel_per_pose"][j], o["accel_per_u"][j], pid["kp"][j], pid["ki"][j], pid["kd"][j],
+    loops = [loop_figures(o["accel_per_pose"][j], o["accel_per_u"][j], kp[j], ki[j], kd[j],
                           rates_model(config, j, dt), wc, o["pose_noise"][j], dt, estimated) for j in range(5)]
     t_inv = np.zeros((5, 5))
     for j in range(5):
