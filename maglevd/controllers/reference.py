@@ -12,9 +12,10 @@ Coordinated (sync = 1): every ramping DOF of one move ends at the same time,
 the slowest one's, as a machine tool interpolates its axes (LinuxCNC's
 coordinated moves).  Each magnet then travels a straight line to its
 operating point instead of down on the faster DOF and back up on the slower
-one, so no coil is asked for more than the move needs (IA, which lifts two
-magnets, is the one that saturates with a payload).  The move's rates are
-planned when it starts (the first sample, or a new set of offsets).
+one.  But every DOF then also stops at once, and from the Table II offsets
+with a payload that saturates IA (which lifts two magnets): off by default
+(README, Monte Carlo).  A move starts on the first sample and whenever the
+offsets change; its start, goal and elapsed time are in `move`.
 
 A ramp that ends at full speed asks the coils to stop the carrier at once:
 with a payload on weak magnets that overshoots.  `decel` (0..1) ends each
