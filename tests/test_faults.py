@@ -73,3 +73,24 @@ def test_safety_can_be_switched_off_for_controller_studies(tmp_path):
     out = tmp_path / "off.mcap"
     run_sim(config, 0.3, str(out), progress=False)
     assert not [e for e in read_log(out, "/maglev/event") if e["kind"] == "fault"]
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_coil_check_waits_its_time_not_its_samples(compiled):
+    """After a stall the catch-up cycles come microseconds apart: a residual over
+    40 of them (40 us) must not trip the 2 ms coil check, and one held for 2 ms of
+    real time must (the daemon once faulted this way after a 3.8 ms host stall)."""
+    from maglevd.safety import checks
+    check = checks.coil_mismatch if compiled else checks.coil_mismatch.py_func
+    r, ind = np.full(5, 10.0), np.full(5, 0.01)
+
+    def run(dt, n):
+        state = np.zeros(32)
+        i_meas, volts = np.zeros(5), np.zeros(5)
+        i_meas[2] = 1.0                                    # IA carries 1 A the model does not expect
+        tripped = [check(i_meas, volts, r, ind, 5.0, 9.0, dt, 0.05, 0.5, 2e-3, state, 0, 10, 20) for _ in range(n)]
+        return next((k for k, c in enumerate(tripped) if c >= 0), None), tripped
+    first, _ = run(1e-6, 40)                              # a catch-up burst: 40 samples in 40 us
+    assert first is None
+    first, tripped = run(1e-4, 40)                        # 10 kHz: tripped after 2 ms, on IA
+    assert first == 19 and tripped[first] == 2

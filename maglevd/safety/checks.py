@@ -17,6 +17,17 @@ def debounce(state, idx, condition, samples):
 
 
 @kernel_jit
+def debounce_time(state, idx, condition, dt, hold_s):
+    """Seconds the condition has held, each sample it holds counting its dt; True
+    once hold_s is reached (the counter is above 0 while it holds)."""
+    if condition:
+        state[idx] += max(dt, 1e-12)
+    else:
+        state[idx] = 0.0
+    return state[idx] >= hold_s
+
+
+@kernel_jit
 def sensor_range(codes, lsb, v_min, v_max, samples, state, off):
     """A gap sensor (ADC channels 0..4) outside [v_min, v_max] V: out of range, or
     no signal (0 V)."""
@@ -72,12 +83,15 @@ def travel(pose, limits, samples, state, off):
 
 
 @kernel_jit
-def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, samples, state, off, model, decay):
+def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, hold_s, state, off, model, decay):
     """Each coil's measured current against an RL model (paper 001 eq. 8-9) driven
     by the commanded amplifier input: an open coil or a stuck amplifier shows as
-    a residual beyond threshold + fraction * |model| for `samples` samples.
+    a residual beyond threshold + fraction * |model| for hold_s seconds.
     dt is the real time since the previous sample (a late cycle held the output
-    longer, and the model must see that too).  state[decay] is the dt the
+    longer, and the model must see that too).  The residual must persist for a
+    time, not a number of samples: after a stall the catch-up cycles come
+    microseconds apart, and counted as samples a transient lasting a few of them
+    had tripped the check in 40 us of real time.  state[decay] is the dt the
     decays state[decay + 1 + k] = exp(-R dt / L) were computed for: the same dt
     (every sample in lockstep) reuses them."""
     tripped = -1
@@ -91,6 +105,6 @@ def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, sa
         state[model + k] = a * state[model + k] + (1.0 - a) * k_a * u / r[k]
         residual = abs(i_meas[k] - state[model + k])
         bad = residual > threshold + fraction * abs(state[model + k])
-        if debounce(state, off + k, bad, samples) and tripped < 0:
+        if debounce_time(state, off + k, bad, dt, hold_s) and tripped < 0:
             tripped = k
     return tripped
