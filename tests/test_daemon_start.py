@@ -103,3 +103,21 @@ def test_a_second_daemon_on_the_same_cpu_is_refused_naming_the_first(daemon_env)
         assert p.returncode == 1 and f"pid {first}" in p.stderr and "daemon.cpu" in p.stderr, p.stderr
     finally:
         cli(env, "stop")
+
+
+def test_a_sigterm_just_after_the_warm_up_still_restores_rt_throttling(daemon_env):
+    """From the warm-up on, the daemon has changed the host (RT throttling off): a
+    SIGTERM that arrives before the loop runs must still end in the clean stop
+    that puts the host's setting back (it used to kill the process with it off)."""
+    import signal
+    env = daemon_env
+    before = open("/proc/sys/kernel/sched_rt_runtime_us").read()
+    p = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", env["config"], "--log", env["log"],
+                          "--duration", "30"], env=env["env"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    for line in p.stderr:
+        if "warm-up" in line and " s" in line:
+            p.send_signal(signal.SIGTERM)             # in the window after the warm-up, before the loop
+            break
+    out = p.communicate(timeout=60)[1]
+    assert p.returncode == 0, out
+    assert open("/proc/sys/kernel/sched_rt_runtime_us").read() == before

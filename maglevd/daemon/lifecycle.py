@@ -328,11 +328,19 @@ class Daemon:
             say("warming up: the loop's kernels (compiled once per machine, then loaded from the cache)")
             self._compile_s = self._warm_up()
             say(f"warm-up {self._compile_s:.2f} s")
+            # from here the host is changed (RT throttling off): a SIGTERM must end in the
+            # `finally` below, not kill the process with it still off.  Until the loop can be
+            # stopped, a signal is only noted, then acted on.
+            early = []
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                signal.signal(sig, lambda signum, frame: early.append(signal.Signals(signum).name))
             self._claim_host()
             self._build()
             self._start_io_threads()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 signal.signal(sig, lambda signum, frame: self.request_stop(signal.Signals(signum).name))
+            if early:
+                self.request_stop(early[0])
             loop = threading.Thread(target=self._loop_thread, name="maglevd-loop", daemon=True)
             loop.start()
             while int(self.status[sh.STATE]) < sh.RUNNING and loop.is_alive():
