@@ -94,5 +94,6 @@ def gaussian(state):
 
 @kernel_jit
 def gaussian_pair(state):
-    """Two independent standard normal samples."""
+    """Two independent standard normal samples, in draw order (one sensor channel
+    and its current monitor: sim_plant.stage.read_sensors)."""
     return gaussian(state), gaussian(state)

@@ -69,7 +69,7 @@ def read_sensors(x, p, rng, t, volts):
     """Sensor output voltages at time t: five gap sensors (paper 001 §3: 0-2 mm
     -> 0-2 V, saturating outside the range, with noise, calibration offset and any
     injected fault), then one current monitor per coil.  Gap sensor j and current
-    monitor j share one Box-Muller draw (two independent samples)."""
+    monitor j take their two normal draws together, gap first (sim_plant.rng)."""
     gain, gap0, span, noise = p[P_SENSOR_GAIN], p[P_SENSOR_GAP0], p[P_SENSOR_RANGE], p[P_SENSOR_NOISE]
     for j in range(N_SENSOR):
         n_gap, n_cur = gaussian_pair(rng)
