@@ -9,7 +9,7 @@ from hal.backends import make_card
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.rt.wiring import make_loop
 from maglevd.safety import faults
-from maglevd.tools.report import coil_resistances, reference, transient_and_effort
+from maglevd.tools.report import coil_resistances, transient_and_effort
 
 STEADY_FRACTION = 0.25          # as maglevd report: the last quarter of the run is "at rest"
 S_REF = COMMON_STATE.offset("ref")
@@ -43,13 +43,12 @@ def _reused_rows(n, width):
 
 def reference_columns(rows, loop, config):
     """[n, 5] reference per sample: the controller's state where it logs one, else
-    controller.reference (maglevd.tools.report.reference, as the report reads a log)."""
+    NaN (transient_and_effort reads that as controller.reference, as the report
+    does a log without controller state)."""
     if loop.logged:
         off = loop.logged[0].offset
-        ref = rows[:, loop.layout.ctrl][:, off + S_REF:off + S_REF + 5]
-    else:
-        ref = np.full((rows.shape[0], 5), np.nan)
-    return reference({"ref": ref}, config)
+        return rows[:, loop.layout.ctrl][:, off + S_REF:off + S_REF + 5]
+    return np.full((rows.shape[0], 5), np.nan)
 
 
 def flatten(report):

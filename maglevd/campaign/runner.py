@@ -38,12 +38,9 @@ class WarmUp(WorkerPlugin):
         self.configs = configs                   # one per distinct controller the campaign runs
 
     def setup(self, worker):
-        from maglevd.campaign.run_one import simulate
-        for config in self.configs:
-            try:
-                simulate(config, 10 / config["loop"]["rate_hz"])
-            except (ValueError, ArithmeticError):
-                pass                              # an invalid sample: its own run reports it
+        from maglevd.campaign.run_one import run_config
+        for config in self.configs:               # the cycle's kernels and the figures' (run_figures)
+            run_config(config, 20 / config["loop"]["rate_hz"])   # an invalid sample: a row, not an error
 
 
 def run_batch(batch, duration_s, log_dir, keep, limits):

@@ -18,7 +18,7 @@ import numpy as np
 from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
 from maglevd.log.reader import Log
-from maglevd.tools import metrics
+from maglevd.tools import metrics, run_figures
 
 ANGLES = ("theta", "phi", "psi")
 MARKED = ("switch", "gains", "fault", "reset")       # the events a report lists and a plot marks
@@ -58,30 +58,6 @@ def reference(state, config):
     return np.where(np.isnan(state["ref"]), ref0, state["ref"])
 
 
-def setpoint(ref, config, rate_hz):
-    """[n, 5] what the transient is measured against: the reference itself, except
-    where it slews at controller.reference_rate (the soft start, a rate-limited change;
-    maglevd.controllers.reference): each sample of a ramp takes the value the ramp
-    ends at, so settling and overshoot are counted from the start of the move, as
-    paper 000's Table II counts them from the release."""
-    exc = config["controller"]["excitation"]
-    if exc["dof"] != "none":                     # with an excitation the reference does not slew
-        return ref
-    target = ref.copy()
-    n = len(ref)
-    for k, name in enumerate(DOF_NAMES):
-        step = config["controller"]["reference_rate"][name] / rate_hz
-        if step <= 0.0 or n < 2:
-            continue
-        d = np.abs(np.diff(ref[:, k]))
-        ramp = np.zeros(n, dtype=bool)
-        ramp[:-1] = (d > 0.0) & (d <= step * (1 + 1e-9))
-        # each ramp sample takes the index of the first sample after it that is not ramping
-        nxt = np.minimum.accumulate(np.where(ramp, n, np.arange(n))[::-1])[::-1]
-        target[:, k] = ref[np.minimum(nxt, n - 1), k]
-    return target
-
-
 def coil_resistances(derived):
     """[5] ohms from the derived plant table (values, or the log's "value unit (how)"
     text), or None when it has none (a hardware card's log)."""
@@ -99,41 +75,40 @@ def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, s
     """Per DOF the transient (settling, overshoot) and the resolution at rest; per coil
     the control effort (peak and at-rest rms current and voltage, time at the clamp,
     and the I^2 R the coil dissipates at rest when its resistance is known).
-    Plain arrays [n, 5]; `steady` is the slice of samples at rest.  `maglevd report`
-    and the campaign workers (maglevd.campaign.run_one) both compute it here."""
+    Plain arrays [n, 5] (ref NaN where no controller logged one: the configured
+    reference); `steady` is the slice of samples at rest.  `maglevd report`
+    and the campaign workers (maglevd.campaign.run_one) both compute it here, in one
+    compiled pass (run_figures)."""
+    c = config["controller"]
+    # a ramp at reference_rate is measured from its end (run_figures.setpoint_column); an excitation does not slew
+    steps = np.zeros(5) if c["excitation"]["dof"] != "none" else \
+        np.array([c["reference_rate"][name] / rate for name in DOF_NAMES])
+    start, stop, _ = steady.indices(len(t))
+    ref0 = np.array([c["reference"][name] for name in DOF_NAMES])
+    dof = np.empty((5, run_figures.N_DOF_FIGURES))
+    run_figures.dof_figures(t, pose, ref, ref0, steps, start, stop, dof)
+    coil = np.empty((5, run_figures.N_COIL_FIGURES))
+    run_figures.coil_figures(coil_currents, dac_codes, ChannelMap.from_config(config["hal"]).dac_lsb_v,
+                             c["current_loop"]["clamp_v"], float(rate), start, stop, coil)
     out = {"dof": {}, "coils": {}}
-    nan = float("nan")
-    target = setpoint(ref, config, rate)
     for k, name in enumerate(DOF_NAMES):
-        e = pose[:, k] - target[:, k]
-        abs_os, pct_os = metrics.overshoot(e)
-        resolution = metrics.rms(e[steady] - np.mean(e[steady]))
-        # a DOF that starts within ten times its noise has no transient to measure
-        excited = abs(e[0]) > 10 * resolution
-        out["dof"][name] = {
-            "initial_error": float(e[0]),
-            "settling_2pct_s": metrics.settling_time(t, e, 0.02) if excited else nan,
-            "settling_5pct_s": metrics.settling_time(t, e, 0.05) if excited else nan,
-            "overshoot": abs_os if excited else nan, "overshoot_pct": pct_os if excited else nan,
-            "resolution_rms": resolution,
-            "steady_mean": float(np.mean(e[steady])),
-        }
-    lsb = ChannelMap.from_config(config["hal"]).dac_lsb_v
-    dac_v = dac_codes * lsb
-    clamp = config["controller"]["current_loop"]["clamp_v"]
-    for c, name in enumerate(COIL_NAMES):
-        out["coils"][name] = {"peak_current_A": float(np.max(np.abs(coil_currents[:, c]))),
-                              "peak_voltage_V": float(np.max(np.abs(dac_v[:, c]))),
-                              "rest_rms_current_A": metrics.rms(coil_currents[steady, c]),
-                              "rest_rms_voltage_V": metrics.rms(dac_v[steady, c]),
-                              "rest_peak_voltage_V": float(np.max(np.abs(dac_v[steady, c]))),
-                              # the noise part alone (about the mean: a payload's static current is not noise)
-                              "rest_noise_voltage_V": float(np.std(dac_v[steady, c])),
-                              "rest_noise_current_A": float(np.std(coil_currents[steady, c])),
-                              "time_at_clamp_s": float(np.sum(np.abs(dac_v[:, c]) >= clamp - lsb) / rate)}
+        out["dof"][name] = {name_: float(dof[k, col]) for name_, col in DOF_FIGURES}
+    for k, name in enumerate(COIL_NAMES):
+        out["coils"][name] = {name_: float(coil[k, col]) for name_, col in COIL_FIGURES}
         if resistance is not None:
-            out["coils"][name]["rest_heating_W"] = float(np.mean(np.square(coil_currents[steady, c]))) * resistance[c]
+            out["coils"][name]["rest_heating_W"] = float(coil[k, run_figures.C_REST_MEAN_SQ_I]) * resistance[k]
     return out
+
+
+DOF_FIGURES = (("initial_error", run_figures.D_INITIAL), ("settling_2pct_s", run_figures.D_SETTLE_2),
+               ("settling_5pct_s", run_figures.D_SETTLE_5), ("overshoot", run_figures.D_OVERSHOOT),
+               ("overshoot_pct", run_figures.D_OVERSHOOT_PCT), ("resolution_rms", run_figures.D_RESOLUTION),
+               ("steady_mean", run_figures.D_STEADY_MEAN))
+COIL_FIGURES = (("peak_current_A", run_figures.C_PEAK_I), ("peak_voltage_V", run_figures.C_PEAK_V),
+                ("rest_rms_current_A", run_figures.C_REST_RMS_I), ("rest_rms_voltage_V", run_figures.C_REST_RMS_V),
+                ("rest_peak_voltage_V", run_figures.C_REST_PEAK_V),
+                ("rest_noise_voltage_V", run_figures.C_REST_NOISE_V),
+                ("rest_noise_current_A", run_figures.C_REST_NOISE_I), ("time_at_clamp_s", run_figures.C_CLAMP_S))
 
 
 def analyse(path, truth=False, steady_fraction=0.25):
