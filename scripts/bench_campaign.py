@@ -82,6 +82,7 @@ def main():
     ap.add_argument("--runs", type=int, default=400)
     ap.add_argument("--seconds", type=float, default=0.5)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of the back-to-back / plain / campaign comparison")
     ap.add_argument("--batch", type=int, help="runs per task (default: the campaign's own choice)")
     a = ap.parse_args()
     from maglevd.campaign.results import ResultStore
@@ -123,28 +124,41 @@ def main():
                                 "plant.magnet_br": {"relative": 0.05}, "plant.payload_mass": {"uniform": [0, 0.1]}}}}},
                            f)
         camp = load_campaign(spec)
-        t0 = time.perf_counter()
-        for r in camp.runs:
-            run_config(r.config, a.seconds)
-        serial_s = time.perf_counter() - t0
-        plain_s = plain_processes(spec, a.workers, a.seconds)
         client, what = open_client(None, a.workers)
         client.wait_for_workers(a.workers)
-        store = ResultStore(os.path.join(d, "out"), camp)
         # the workers warmed up first, as the back-to-back process already is
         t0 = time.perf_counter()
         client.register_plugin(WarmUp(warm_configs(camp.runs)))
         warm_s = time.perf_counter() - t0
-        first = []
-        t0 = time.perf_counter()
-        run_campaign(camp, store, client, batch_size=a.batch,
-                     on_rows=lambda done, failed: first.append(time.perf_counter() - t0) if done and not first else None)
-        campaign_s = time.perf_counter() - t0
+        # the same work three ways, in --rounds rounds, so a host slower for a minute
+        # falls on all of them: one process back to back, plain processes, the campaign;
+        # and the loop's own speed beside them (the ideal the campaign is held to)
+        serial, plain, campaign, loop_speed, first = [], [], [], [], []
+        for k in range(a.rounds):
+            t0 = time.perf_counter()
+            for r in camp.runs:
+                run_config(r.config, a.seconds)
+            serial.append(time.perf_counter() - t0)
+            plain.append(plain_processes(spec, a.workers, a.seconds))
+            store = ResultStore(os.path.join(d, f"out{k}"), camp)
+            t0 = time.perf_counter()
+            run_campaign(camp, store, client, batch_size=a.batch,
+                         on_rows=lambda done, failed: first.append(time.perf_counter() - t0) if done and len(first) == k else None)
+            campaign.append(time.perf_counter() - t0)
+            n_rows = len(store.rows())
+            w = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                simulate(configs[0], 1.0, reuse=True)
+                w.append(time.perf_counter() - t0)
+            loop_speed.append(1.0 / statistics.median(w))
         client.close()
         client.cluster.close()
-        n_rows = len(store.rows())
+    serial_s, plain_s, campaign_s = (statistics.median(x) for x in (serial, plain, campaign))
+    throughput = statistics.median(s_ / c_ for s_, c_ in zip(serial, campaign))
+    per_core = statistics.median(loop_speed)
     sim_total = a.runs * a.seconds
-    ideal = sim_total / speed[fidelities[0][0]] / a.workers
+    ideal = sim_total / per_core / a.workers
     ideal_runs = serial_s / a.workers            # the same runs' own per-core speed
     print(f"process start to first simulated sample, warm cache: {start_s[0]:.2f} s (median of 5; target <= 1 s); "
           f"to the process's exit {start_s[1]:.2f} s")
@@ -155,18 +169,21 @@ def main():
         print(f"  {label:45s} {v:5.1f}x real time;  "
               + ", ".join(f"{n.split()[0]} {e:.1e} {n.split()[1]}" for n, e in zip(names, accuracy[label])))
     print(f"{a.runs} runs x {a.seconds} s ({sim_total:.0f} s simulated):")
-    print(f"  one process, back to back: {serial_s:6.1f} s  ({a.runs / serial_s:.1f} runs/s)")
+    print(f"  (medians of {a.rounds} rounds, each: one process, plain processes, the campaign, the loop alone)")
+    print(f"  one process, back to back: {serial_s:6.1f} s  ({a.runs / serial_s:.1f} runs/s); rounds "
+          + ", ".join(f"{x:.2f}" for x in serial))
+    print(f"  the loop alone beside them: {per_core:.1f}x real time per core; rounds " + ", ".join(f"{x:.1f}" for x in loop_speed))
     print(f"  campaign, {what}: {campaign_s:6.1f} s  ({n_rows / campaign_s:.1f} runs/s), "
-          f"throughput {serial_s / campaign_s:.2f}x one process (target >= 1.8x); "
-          f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.1f} s from the loop's speed, "
-          f"{100 * (campaign_s / ideal_runs - 1):+.0f} % against {ideal_runs:.1f} s from the runs' own back to back "
-          f"(target within 15 %); --batch {a.batch or auto_batch(a.runs, a.workers)}; first rows after {first[0] if first else float('nan'):.1f} s")
-    print(f"  {a.workers} plain processes at once, no Dask, each its share back to back: {plain_s:6.1f} s, "
-          f"{serial_s / plain_s:.2f}x one process: what this machine gives in parallel today; the campaign reaches "
-          f"{100 * plain_s / campaign_s:.0f} % of it")
-    print(f"  the workers' warm-up before that (kernels from the cache): {warm_s:.1f} s; with it counted, throughput "
-          f"{serial_s / (campaign_s + warm_s):.2f}x")
-
+          f"throughput {throughput:.2f}x one process (target >= 1.8x; rounds "
+          + ", ".join(f"{s_ / c_:.2f}" for s_, c_ in zip(serial, campaign)) + "); "
+          f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.2f} s from the loop's speed "
+          f"(target within 15 %; rounds " + ", ".join(f"{100 * (c_ * per_core * a.workers / sim_total - 1):+.0f}" for c_ in campaign)
+          + f" %), {100 * (campaign_s / ideal_runs - 1):+.0f} % against {ideal_runs:.2f} s from the runs' own back to back; "
+          f"--batch {a.batch or auto_batch(a.runs, a.workers)}; first rows after {statistics.median(first) if first else float('nan'):.2f} s")
+    print(f"  {a.workers} plain processes at once, no Dask, each its share back to back: {plain_s:6.2f} s, "
+          f"{serial_s / plain_s:.2f}x one process: what this machine gives in parallel; the campaign reaches "
+          f"{100 * plain_s / campaign_s:.0f} % of it; plain against the ideal {100 * (plain_s / ideal - 1):+.0f} %")
+    print(f"  the workers' warm-up before the first round (kernels from the cache): {warm_s:.1f} s")
 
 if __name__ == "__main__":
     main()
