@@ -117,3 +117,20 @@ def test_compiled_and_plain_python_give_the_same_figures():
     rf.coil_figures(pose, codes, 0.004, 9.0, RATE, *STEADY, a)
     rf.coil_figures.py_func(pose, codes, 0.004, 9.0, RATE, *STEADY, b)
     assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_a_campaign_run_in_chunks_keeps_the_same_samples_as_one_whole_run():
+    """maglevd.campaign.run_one runs the cycle CHUNK_SAMPLES rows at a time and keeps
+    only the figures' columns: the same numbers as the whole run's rows, and so
+    the same row of figures (2.4 chunks here, the last one partial)."""
+    from maglevd.campaign import run_one
+    from maglevd.config.loader import load
+    from tests.conftest import REPO
+    config = load(f"{REPO}/configs/table2.yaml", ["controller.type=adaptive", "plant.payload_mass=0.1"])
+    seconds = 2.4 * run_one.CHUNK_SAMPLES / config["loop"]["rate_hz"]
+    rows, loop = run_one.simulate(config, seconds)
+    cols, loop2 = run_one.simulate_figure_columns(config, seconds)
+    assert cols.shape == (rows.shape[0], run_one.N_FIGURE_COLUMNS)
+    assert np.array_equal(cols, run_one.figure_columns(rows, loop))
+    assert np.array_equal(cols[:, run_one.C_POSE], rows[:, loop.layout.pose])
+    assert run_one.figures_row(cols, loop2, config) == run_one.metrics_row(rows, loop, config)
