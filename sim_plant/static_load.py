@@ -10,6 +10,7 @@ derivative (sim_plant.dynamics.derivative) is the model, so the figure is the
 simulated stage's.
 """
 import copy
+import math
 
 import numpy as np
 
@@ -53,6 +54,36 @@ def static_payload_limit(plant, current_limit, hi_kg=20.0, tol_kg=1e-4):
         lo, hi = (mid, hi) if fits(mid) else (lo, mid)
     currents = holding_currents(plant, lo)
     return lo, _limiting(holding_currents(plant, hi), limit), currents
+
+
+def payload_capacity(plant, current_limit):
+    """(payload kg, coil): static_payload_limit in closed form.  The payload is a
+    point mass at the centre, so it adds weight and no moment: the holding
+    currents are affine in it, i(m) = i(0) + m (i(1 kg) - i(0)), and each coil's
+    limit is where |i_k(m)| reaches current_limit[k].  Two solves instead of a
+    bisection (a campaign report asks it of every run; tests/test_headroom.py
+    checks it against the bisection)."""
+    limit = np.asarray(current_limit, dtype=float)
+    i0 = holding_currents(plant, 0.0)
+    di = holding_currents(plant, 1.0) - i0
+    if np.any(np.abs(i0) > limit):
+        return 0.0, _limiting(i0, limit)
+    best, coil = math.inf, None
+    for k in range(L.N_COIL):
+        if di[k] != 0.0:
+            m = ((limit[k] if di[k] > 0 else -limit[k]) - i0[k]) / di[k]
+            if m < best:
+                best, coil = m, L.COIL_NAMES[k]
+    return best, coil
+
+
+def reachable_currents(plant, current_limit):
+    """Per coil the current it can hold: the command limit, or less where the
+    amplifier's clamp over the coil's resistance (K_A clamp / R, paper 001
+    eq. 8-9 at rest) cannot drive that much."""
+    derived = derive(plant)
+    r = np.array([derived[f"R_{name}"][0] for name in L.COIL_NAMES])
+    return np.minimum(np.asarray(current_limit, dtype=float), plant["amplifier_gain"] * plant["amplifier_clamp"] / r)
 
 
 def _limiting(currents, limit):

@@ -314,6 +314,41 @@ def test_the_static_payload_limit_is_where_a_coil_reaches_its_current_limit(conf
     assert not np.all(np.abs(holding_currents(config["plant"], kg * 1.01)) <= limit)
 
 
+def test_the_closed_form_capacity_is_the_bisection_and_warm_coils_lower_it(config):
+    """payload_capacity (two solves: the holding currents are affine in a centred
+    payload) gives the bisection's limit; coils 25 % more resistive let the clamp
+    drive IA only 45 V / 20 ohm = 2.25 A, and the capacity falls with it."""
+    import copy
+    from sim_plant.static_load import payload_capacity, reachable_currents, static_payload_limit
+    limit = config["controller"]["current_loop"]["current_limit"]
+    for br in (0.8, 1.0, 1.2):
+        plant = dict(config["plant"], magnet_br=br)
+        kg, coil = payload_capacity(plant, limit)
+        assert coil == "IA" and kg == pytest.approx(static_payload_limit(plant, limit)[0], abs=2e-4)
+    assert list(reachable_currents(config["plant"], limit)) == limit          # nominal coils: the command limit
+    warm = copy.deepcopy(config["plant"])
+    warm["coil_resistance"] = [47.09 * 1.25, 47.09 * 1.25, 16.03 * 1.25, 8.017 * 1.25, 8.017 * 1.25]
+    reach = reachable_currents(warm, limit)
+    assert reach == pytest.approx([min(i, 5.0 * 9.0 / r) for i, r in zip(limit, warm["coil_resistance"])])
+    assert reach[2] == pytest.approx(2.2458, abs=1e-4)
+    assert payload_capacity(warm, reach)[0] < payload_capacity(config["plant"], limit)[0] - 0.02
+
+
+def test_the_yield_by_share_of_each_runs_own_capacity():
+    from maglevd.campaign.analysis import format_text, yield_by_capacity
+    meta = {"limits": ["settling_2pct_s.Z <= 0.05"], "grid_keys": ["controller.type"]}
+    rows = [{"run_id": k, "param:controller.type": c, "settling_2pct_s.Z": z, "invalid": ""}
+            for k, (c, z) in enumerate([("pid", 0.03), ("pid", 0.04), ("pid", 0.07), ("adaptive", 0.03),
+                                        ("adaptive", 0.03)])]
+    share = {0: 0.1, 1: 0.55, 2: 0.65, 3: 0.2, 4: 0.95}
+    out = {tuple(g["group"].values())[0]: g for g in yield_by_capacity(rows, share, meta)}
+    assert out["pid"]["all_pass_below"] == 0.65 and out["adaptive"]["all_pass_below"] is None
+    assert [(b["from"], b["passed"], b["of"]) for b in out["pid"]["bands"]] == [(0.0, 1, 1), (0.5, 1, 1), (0.6, 0, 1)]
+    text = format_text({"runs": 5, "finished": 5, "invalid": 0, "limits": [], "worst": [], "sensitivity": [],
+                        "yield_by_capacity": list(out.values())})
+    assert "every run below 65 % met every limit" in text and "90-100 %: 1/1" in text
+
+
 def test_a_missing_empty_or_broken_spec_is_one_line_and_exit_2(tmp_path):
     for text, expect in ((None, "cannot read the campaign spec"), ("", "a campaign spec is a mapping"),
                          ("design: [\n", "not valid YAML"), ("keep_logs: true\n", "unknown key 'keep_logs'")):

@@ -63,6 +63,35 @@ def analyse(rows, meta):
     return out
 
 
+CAPACITY_BANDS = (0.0, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, math.inf)
+
+
+def yield_by_capacity(rows, share, meta):
+    """The yield per band of payload as a share of each run's own static limit
+    (share: run_id -> payload / that run's capacity, sim_plant.static_load): a
+    run on weak magnets and warm coils carries the same payload nearer its
+    limit.  Per group of the grid's categorical keys; `all_pass_below` is the
+    smallest share among the runs that missed a limit (every run below it met
+    every limit)."""
+    limits = parse_limits(meta.get("limits") or [])
+    valid = [r for r in rows if not r.get("invalid") and r["run_id"] in share]
+    grid = [k for k in meta.get("grid_keys", []) if not all(_is_num(r.get("param:" + k)) for r in valid)]
+    groups = {}
+    for r in valid:
+        groups.setdefault(tuple(r.get("param:" + k) for k in grid), []).append((share[r["run_id"]], meets(limits, r)))
+    out = []
+    for g, runs in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        bands = []
+        for lo, hi in zip(CAPACITY_BANDS[:-1], CAPACITY_BANDS[1:]):
+            inside = [ok for f, ok in runs if lo <= f < hi]
+            if inside:
+                bands.append({"from": lo, "to": hi, "passed": sum(inside), "of": len(inside)})
+        missed = [f for f, ok in runs if not ok]
+        out.append({"group": dict(zip(grid, g)), "bands": bands, "all_pass_below": min(missed) if missed else None,
+                    "largest_share": max(f for f, _ in runs)})
+    return out
+
+
 def payload_held(rows, params, limits):
     """Per value of the other (categorical) keys, the largest payload at which every run
     (every seed) meets every limit, with every smaller payload meeting them too."""
@@ -205,6 +234,15 @@ def format_text(rep):
             frac = f" = {100 * kg / rep['static_payload_limit']['kg']:.0f} % of the static limit"
         lines.append(f"largest payload held meeting every limit ({where}): "
                      + ("none" if kg is None else f"{kg:g} kg{frac}"))
+    if rep.get("yield_by_capacity"):
+        lines.append("every limit, by payload as a share of the run's own static limit (its magnets, its coils' "
+                     "resistance against the clamp; sim_plant.static_load):")
+        for c in rep["yield_by_capacity"]:
+            where = ", ".join(f"{k}={v}" for k, v in c["group"].items()) or "all runs"
+            bands = "  ".join(f"{_band(b)}: {b['passed']}/{b['of']}" for b in c["bands"])
+            below = ("every run met every limit" if c["all_pass_below"] is None
+                     else f"every run below {100 * c['all_pass_below']:.0f} % met every limit")
+            lines.append(f"  {where:40s} {bands}   ({below}; the largest share {100 * c['largest_share']:.0f} %)")
     for s in rep.get("sobol", []):
         where = ", ".join(f"{k}={v}" for k, v in s["grid"].items())
         lines.append(f"Sobol' indices of {s['metric']}{' (' + where + ')' if where else ''}:"
@@ -213,6 +251,10 @@ def format_text(rep):
             lines.append(f"  {i['param']:28s} {i['first']:6.3f} [{i['first_ci'][0]:.2f}, {i['first_ci'][1]:.2f}]   "
                          f"{i['total']:6.3f} [{i['total_ci'][0]:.2f}, {i['total_ci'][1]:.2f}]")
     return "\n".join(lines)
+
+
+def _band(b):
+    return f"{100 * b['from']:.0f} % and over" if b["to"] == math.inf else f"{100 * b['from']:.0f}-{100 * b['to']:.0f} %"
 
 
 def _fmt(v):

@@ -52,9 +52,14 @@ def cmd_report(args):
         store = ResultStore(args.dir)
     except (OSError, ValueError) as e:
         return fail(f"{args.dir}: not a campaign directory ({e})")
-    rep = analyse(store.rows(), store.meta)
+    rows = store.rows()
+    rep = analyse(rows, store.meta)
     if "plant.payload_mass" in store.meta["keys"]:            # the figure to compare the payloads with
-        rep["static_payload_limit"] = _static_limit(args.dir, store.meta)
+        from maglevd.campaign.analysis import yield_by_capacity
+        camp = _campaign(args.dir, store.meta)
+        rep["static_payload_limit"] = _static_limit(camp)
+        if store.meta.get("limits"):
+            rep["yield_by_capacity"] = yield_by_capacity(rows, _capacity_shares(camp), store.meta)
     if args.json:
         from maglevd.tools.report import report_json
         print(report_json(rep))
@@ -134,13 +139,35 @@ def cmd_worst(args):
     return 0
 
 
-def _static_limit(directory, meta):
+def _campaign(directory, meta):
+    from maglevd.campaign.spec import load_campaign
+    return load_campaign(os.path.join(directory, "campaign.yaml"), meta.get("overrides", []),
+                         relative_to=meta.get("spec_dir"))
+
+
+def _capacity_shares(camp):
+    """run_id -> its payload over its own plant's static limit, with each coil's
+    current limit or what the clamp drives through its resistance, if less."""
+    from sim_plant.static_load import payload_capacity, reachable_currents
+    out = {}
+    for r in camp.runs:
+        if r.config is None:
+            continue
+        import numpy as np
+        plant = r.config["plant"]
+        try:
+            kg, _ = payload_capacity(plant, reachable_currents(plant, r.config["controller"]["current_loop"]
+                                                               ["current_limit"]))
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            continue                                    # a plant that cannot be built: an invalid row
+        out[r.run_id] = plant["payload_mass"] / kg if kg > 0 else float("inf")
+    return out
+
+
+def _static_limit(camp):
     """The actuators' static payload limit for the campaign's base plant."""
     from hal.stage_names import COIL_NAMES
-    from maglevd.campaign.spec import load_campaign
     from sim_plant.static_load import static_payload_limit
-    camp = load_campaign(os.path.join(directory, "campaign.yaml"), meta.get("overrides", []),
-                         relative_to=meta.get("spec_dir"))
     limit = camp.base["controller"]["current_loop"]["current_limit"]
     kg, coil, _ = static_payload_limit(camp.base["plant"], limit)
     return {"kg": kg, "coil": coil, "current_limit_A": limit[COIL_NAMES.index(coil)] if coil else None}
