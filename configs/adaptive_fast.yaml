@@ -6,14 +6,19 @@
 # observer's pose instead of the measured one (controller.adaptive.estimated_pose):
 # with the measured pose IA sat at the clamp (3.9 V rms).  The Z load estimate
 # adapts 10x slower than the default's (gamma v3 3e4): at 3e5 this fast Z loop took
-# 0.11 s to settle 250 g from the Table II offsets and dropped 0.4 kg (sensor_range).  The cost: from the Table II offsets X and
-# theta overshoot 0.11 mm and 1.1 mrad (paper 000: 0.10, 0.33), as the fast PID's theta
-# does.  scripts/reproduce_papers.py prints all of it.
+# 0.11 s to settle 250 g from the Table II offsets and dropped 0.4 kg (sensor_range).
+# X and theta have a soft start too (80 mm/s, 0.5 rad/s, with the deceleration): a step
+# from the Table II offsets overshot 0.11 mm and 1.1 mrad (paper 000: 0.10, 0.33); the
+# ramp settles as fast (0.011 and 0.016 s).  The default designs keep their step: there
+# the X ramp cost the adaptive law's Monte Carlo yield 91 -> 87 %.  An excitation is
+# never ramped, so the measured bandwidth is the same.  scripts/reproduce_papers.py
+# prints all of it.
 #   maglevd sim --config configs/adaptive_fast.yaml --duration 1 --out fast.mcap
 loop:
   rate_hz: 20000
 controller:
   type: adaptive
+  reference_rate: {X: 0.08, theta: 0.5}
   rates: observer
   observer:
     bandwidth_hz: [100, 100, 100, 100, 100]
