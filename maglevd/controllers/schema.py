@@ -22,7 +22,7 @@ from maglevd.controllers.default_gains import (
 from maglevd.controllers.table import choices
 
 ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v3 on the Monte Carlo (README)
-    "a11": 1e3, "b11": 1e-4, "v1": 25.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
+    "a11": 1e3, "b11": 1e-4, "v1": 10.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
     "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
     "v3": 3e5, "v4": 60.0, "v5": 120.0,
     "a31": 0.0, "a32": 0.0, "a41": 100.0, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
@@ -31,7 +31,7 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v3 o
 
 # the soft start's rates: a payload up to 90 % of the static limit is held from the
 # Table II offsets (README, "Headroom"); X and theta keep their step
-REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.025, "phi": 0.15, "psi": 0.15}
+REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
 
 SECTIONS = {
     "controller": {
@@ -94,7 +94,7 @@ SECTIONS = {
                                        "false: each DOF at its own reference_rate.  Off by default: all DOFs "
                                        "then stop at once, which from the Table II offsets with a payload "
                                        "saturates IA (Monte Carlo 82 % against 94 %, README)"),
-        "reference_deceleration": Param(0.4, "float", "", "the fraction of each ramp's time spent decelerating "
+        "reference_deceleration": Param(0.6, "float", "", "the fraction of each ramp's time spent decelerating "
                                         "to rest at its end (0: the ramp ends at full speed, and the coils must "
                                         "stop the carrier at once)", min=0.0, max=1.0),
         "excitation": {
