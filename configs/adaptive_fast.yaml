@@ -9,7 +9,8 @@
 # 0.11 s to settle 250 g from the Table II offsets and dropped 0.4 kg (sensor_range).
 # X and theta have a soft start too (80 mm/s, 0.5 rad/s, with the deceleration): a step
 # from the Table II offsets overshot 0.11 mm and 1.1 mrad (paper 000: 0.10, 0.33); the
-# ramp settles as fast (0.011 and 0.016 s).  The default designs keep their step: there
+# ramp overshoots 0.000 mm and 0.008 mrad and settles as fast (0.012 and 0.017 s, true
+# pose, scripts/reproduce_papers.py).  The default designs keep their step: there
 # the X ramp cost the adaptive law's Monte Carlo yield 91 -> 87 %.  An excitation is
 # never ramped, so the measured bandwidth is the same.  scripts/reproduce_papers.py
 # prints all of it.

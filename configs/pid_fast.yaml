@@ -3,7 +3,7 @@
 # the error and the rates both from the observer (controller.observer.pose: estimated) at 100 Hz, which is
 # what keeps the noise down: see README, "Quiet at rest".  X and theta have a soft start
 # (80 mm/s, 0.5 rad/s): a step from the Table II offsets overshot 0.11 mm and 0.76 mrad
-# (paper 000: 0.10, 0.33), the ramp 0.02 mm and 0.12 mrad, settling as fast.
+# (paper 000: 0.10, 0.33), the ramp 0.023 mm and 0.15 mrad (true pose), settling as fast.
 loop:
   rate_hz: 20000
 controller:
