@@ -10,8 +10,9 @@
 # X and theta have a soft start too (80 mm/s, 0.5 rad/s, with the deceleration): a step
 # from the Table II offsets overshot 0.11 mm and 1.1 mrad (paper 000: 0.10, 0.33); the
 # ramp overshoots 0.000 mm and 0.008 mrad and settles as fast (0.012 and 0.017 s, true
-# pose, scripts/reproduce_papers.py).  The default designs keep their step: there
-# the X ramp cost the adaptive law's Monte Carlo yield 91 -> 87 %.  An excitation is
+# pose, scripts/reproduce_papers.py).  The default designs keep their step: there the
+# X ramp gained nothing with a payload and cost Monte Carlo yield (99.4 -> 99.0 %;
+# 91 -> 87 % with the earlier, shorter deceleration).  An excitation is
 # never ramped, so the measured bandwidth is the same.  scripts/reproduce_papers.py
 # prints all of it.
 #   maglevd sim --config configs/adaptive_fast.yaml --duration 1 --out fast.mcap
