@@ -38,18 +38,22 @@ def simulate(config, duration_s, reuse=False):
     return rows, loop
 
 
-def simulate_figure_columns(config, duration_s):
+def simulate_figure_columns(config, duration_s, reuse=False):
     """(columns, loop) of a lockstep run that keeps only what the figures read
     (figure_columns).  The cycle runs CHUNK_SAMPLES rows at a time into one small
     buffer, gathered after each chunk: the same samples as simulate (every
     sample's seq and time are the same), but ~9 MB of rows are never written out
-    of the cache and read back (measured: the loop 4 % faster, the figures 3x)."""
+    of the cache and read back (measured: the loop 4 % faster, the figures 3x).
+    reuse: the columns in this process's one reused buffer too (valid until the
+    next reuse call): no fresh 1.7 MB array a run, which the allocator may hand
+    back to the kernel and fault in again (under Dask's MALLOC_TRIM_THRESHOLD_
+    it did, every run: README, Campaigns)."""
     rate = config["loop"]["rate_hz"]
     n = int(round(duration_s * rate))
     loop = _make(config)
     chunk = _reused_rows(min(n, CHUNK_SAMPLES), loop.layout.width)
     index = _figure_column_index(loop)
-    cols = np.empty((n, N_FIGURE_COLUMNS))
+    cols = _reused_columns(n) if reuse else np.empty((n, N_FIGURE_COLUMNS))
     for k0 in range(0, n, CHUNK_SAMPLES):
         k1 = min(k0 + CHUNK_SAMPLES, n)
         loop.entry.run_lockstep(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, k0,
@@ -60,6 +64,7 @@ def simulate_figure_columns(config, duration_s):
 
 
 _rows_buffer = np.zeros(0)
+_columns_buffer = np.zeros(0)
 
 
 def _reused_rows(n, width):
@@ -69,6 +74,14 @@ def _reused_rows(n, width):
     if _rows_buffer.size < n * width:
         _rows_buffer = np.zeros(n * width)
     return _rows_buffer[:n * width].reshape(n, width)
+
+
+def _reused_columns(n):
+    """n x N_FIGURE_COLUMNS out of one buffer kept for the process (grown when needed)."""
+    global _columns_buffer
+    if _columns_buffer.size < n * N_FIGURE_COLUMNS:
+        _columns_buffer = np.zeros(n * N_FIGURE_COLUMNS)
+    return _columns_buffer[:n * N_FIGURE_COLUMNS].reshape(n, N_FIGURE_COLUMNS)
 
 
 def _figure_column_index(loop):
@@ -124,7 +137,7 @@ def run_config(config, duration_s):
     `invalid` set, never an exception."""
     t0 = time.perf_counter()
     try:
-        cols, loop = simulate_figure_columns(config, duration_s)
+        cols, loop = simulate_figure_columns(config, duration_s, reuse=True)
     except (ValueError, ArithmeticError) as e:
         return {"invalid": f"the simulated stage: {e}", "wall_s": time.perf_counter() - t0}
     row = figures_row(cols, loop, config)

@@ -25,7 +25,13 @@ FLUSH_S = 1.0           # finished rows are written as one Parquet part at most 
 # instead of 0.1 s: on 2 cores the client, scheduler and nannies share them with
 # the workers (measured: 1.43x -> 1.73x one process; the client's CPU 0.31 -> 0.18 s)
 CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "500ms",
-                  "distributed.worker.memory.monitor-interval": "1s"}
+                  "distributed.worker.memory.monitor-interval": "1s",
+                  # Dask's nannies set MALLOC_TRIM_THRESHOLD_=65536 for their workers (and in this
+                  # process's own environment, inherited by anything it starts later).  A fixed
+                  # threshold also turns off glibc's adaptive mmap threshold: every array over 128 kB
+                  # is then a fresh mapping, faulted in page by page (6x the page faults; two
+                  # processes ran at 1.78x one instead of 1.97x).  None unsets it.
+                  "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 TASKS_PER_WORKER = 4       # 400 runs on 2 workers: 50 a task (against 25: 1.71-1.82x one process, not 1.59-1.74x)
 MAX_BATCH = 64
 
