@@ -390,3 +390,23 @@ def test_the_yield_per_controller_and_the_payload_held_per_controller():
     assert by == {"pid": (3, 4), "adaptive": (3, 4)}
     held = {p["group"]["controller.type"]: p["largest_payload_kg"] for p in rep["payload_held"]}
     assert held == {"pid": 0.1, "adaptive": 0.2}          # pid's 0.3 kg pass does not count past its 0.2 kg fault
+
+
+def test_the_embedded_clusters_workers_keep_glibcs_adaptive_malloc():
+    """Dask's nannies set MALLOC_TRIM_THRESHOLD_ (in their workers and in this
+    process's environment): a fixed threshold turns glibc's adaptive mmap
+    threshold off, and every array over 128 kB is faulted in afresh.  The
+    embedded cluster unsets it (runner.CLUSTER_CONFIG), for its workers and for
+    anything this process starts later."""
+    import os
+    from maglevd.campaign.runner import open_client
+    before = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    client, _ = open_client(None, 1)
+    try:
+        client.wait_for_workers(1)
+        seen = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+        assert list(seen.values()) == [before], seen
+        assert os.environ.get("MALLOC_TRIM_THRESHOLD_") == before
+    finally:
+        client.close()
+        client.cluster.close()
