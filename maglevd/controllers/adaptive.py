@@ -7,7 +7,8 @@ from hal.kernel_jit import kernel_jit
 
 from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
-from maglevd.controllers.stages import S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
+from maglevd.controllers.allocation import modal_component
+from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
 GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1)])
 # the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
@@ -20,13 +21,22 @@ G_DT = COMMON_GAINS.offset("dt")
 
 
 @kernel_jit
+def _held(state, d):
+    """True when the last sample's coil currents could not deliver DOF d's command
+    (a coil at its limit: allocation.modal_component of what was allocated), for
+    the law's hold_when_saturated."""
+    return abs(state[S_U + d] - modal_component(state[S_I_CMD:S_I_CMD + 5], d)) > 1e-6 * (1.0 + abs(state[S_U + d]))
+
+
+@kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
+    held = (_held(state, 0), _held(state, 1), _held(state, 2), _held(state, 3), _held(state, 4))
     begin(t, pose, coil_currents, gains, state)
     if gains[G_EST_POSE] == 1.0:
         pose = state[S_OBS:S_OBS + 15:3]           # the observer's pose: y of (y, y', d) per DOF
     adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
                  gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
-                 state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5])
+                 state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5], held)
     load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
 
@@ -62,6 +72,7 @@ def fill_gains(config, gains):
     law[11] = a["projection"]
     law[12] = a["sigma"]
     law[13:18] = a["dead_zone"]
+    law[18] = 1.0 if a["hold_when_saturated"] else 0.0
     c = config["controller"]
     gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and a["estimated_pose"] else 0.0
     gamma = gains[GAINS.slice("gamma")]

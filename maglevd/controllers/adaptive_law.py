@@ -17,6 +17,14 @@ Beyond the paper, each selectable and off for the paper's exact laws:
   sigma       sigma-modification: every estimate leaks towards its initial
               value at rate sigma (1/s), which bounds drift under noise
   dead_zone   no adaptation while |s| is below dead_zone (per DOF)
+  hold_when_saturated
+              no adaptation on a DOF whose last command the coils could not
+              deliver (`held`, from the allocation): the error then is the
+              actuators' limit, and adapting on it learns a plant that is not
+              there.  From the Table II offsets with 0.4 kg, IA at its limit for
+              80 ms had sent psi 6 mrad past zero, and it had not settled after
+              0.5 s while the estimates relaxed; with 0.35 kg it settled in
+              0.19 s, 0.07 s with the hold (README, Headroom)
 """
 from hal.kernel_jit import kernel_jit
 
@@ -40,7 +48,8 @@ LAW_LAM1 = 8           # Lam1 diag (a root of s^2 + G_D s + G_P)
 LAW_PROJECTION = 11    # floor of b_hat, D_B_hat as a fraction of their initial values; 0 = off
 LAW_SIGMA = 12         # 1/s
 LAW_DEAD_ZONE = 13     # 5 values, on |s| per DOF
-N_LAW = 18
+LAW_HOLD_SATURATED = 18   # 1: no adaptation on a DOF while `held` (the coils could not deliver its command)
+N_LAW = 19
 
 
 @kernel_jit
@@ -50,10 +59,13 @@ def _adapt(est, k, rate, gamma, est0, sigma, dt, active):
 
 
 @kernel_jit
-def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u):
+def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, held):
     """Modal commands u[0:5] from the pose, its rates and the reference; updates
-    the estimates est (27) in place; the sliding variables go to s_out (5)."""
+    the estimates est (27) in place; the sliding variables go to s_out (5).
+    held: 5 booleans, the DOFs the coils could not deliver last sample (used with
+    LAW_HOLD_SATURATED)."""
     sigma = law[LAW_SIGMA]
+    hold = law[LAW_HOLD_SATURATED] != 0.0
     # ---- lateral: X and theta, eq. 3.9 and 3.17
     for d in range(2):
         lam = law[LAW_LAM + d]
@@ -64,7 +76,7 @@ def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u):
         s_out[d] = s
         k = EST_LATERAL + 3 * d
         u[d] = -(est[k + 1] * zeta + est[k] * pose[d] + est[k + 2])
-        active = abs(s) >= law[LAW_DEAD_ZONE + d]
+        active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and held[d])
         _adapt(est, k, pose[d] * s, gamma, est0, sigma, dt, active)
         _adapt(est, k + 1, s * zeta, gamma, est0, sigma, dt, active)
         _adapt(est, k + 2, s, gamma, est0, sigma, dt, active)
@@ -86,7 +98,7 @@ def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u):
         s = e_dot + law[LAW_LAM1 + i] * e
         s_out[d] = s
         u[d] = est[EST_DA + i] * pose[d] - est[EST_DB + i] * n - dch[i] - est[EST_V + i]
-        active = abs(s) >= law[LAW_DEAD_ZONE + d]
+        active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and held[d])
         _adapt(est, EST_DA + i, -pose[d] * s, gamma, est0, sigma, dt, active)
         _adapt(est, EST_DB + i, s * n, gamma, est0, sigma, dt, active)
         _adapt(est, EST_V + i, s, gamma, est0, sigma, dt, active)
