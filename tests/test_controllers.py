@@ -118,7 +118,7 @@ def test_adaptive_laws_make_the_lyapunov_function_non_increasing():
     for k in range(60000):                                  # 60 ms, semi-implicit Euler
         if k % 100 == 0:
             values.append(_lyapunov(pose, vel, est, law, gamma))
-        adaptive_law(pose, vel, np.zeros(5), law, gamma, est0, est, dt, s, u, (False,) * 5)
+        adaptive_law(pose, vel, np.zeros(5), law, gamma, est0, est, dt, s, u, (0.0,) * 5)
         vel = vel + dt * _linear_model_accel(pose, u)
         pose = pose + dt * vel
     values = np.array(values)
@@ -131,11 +131,14 @@ def test_adaptive_laws_make_the_lyapunov_function_non_increasing():
 
 
 @pytest.mark.parametrize("compiled", [True, False])
-def test_a_dof_the_coils_could_not_deliver_does_not_adapt(compiled):
-    """hold_when_saturated: with Z held (the allocation could not deliver its last
-    command) Z's estimates stay put while the other DOFs' adapt, and Z's command is
-    still computed; with the option off Z adapts too."""
-    from maglevd.controllers.adaptive_law import EST_DA, EST_V, LAW_HOLD_SATURATED, N_EST
+def test_a_dof_the_coils_could_not_deliver_does_not_adapt_further_that_way(compiled):
+    """hold_when_saturated: Z's last command was more negative than the coils
+    delivered (excess < 0) and its sliding variable s > 0, so adapting would push
+    u further down (every update moves u by -s x a square): Z's estimates stay
+    put, the other DOFs' adapt, and Z's command is still computed.  With the
+    excess the other way (adapting brings the command back), or the option off,
+    Z adapts."""
+    from maglevd.controllers.adaptive_law import EST_DA, EST_V, LAW_HOLD_SATURATED
     law_fn = adaptive_law if compiled else adaptive_law.py_func
     config = defaults()
     config["controller"]["type"] = "adaptive"
@@ -145,15 +148,15 @@ def test_a_dof_the_coils_could_not_deliver_does_not_adapt(compiled):
     gamma, est0 = gains[adaptive.GAINS.slice("gamma")].copy(), gains[adaptive.GAINS.slice("initial")].copy()
     pose, vel = np.array([1e-4, 1e-3, 2e-4, 1e-3, -1e-3]), np.array([0.0, 0.0, -0.01, 0.0, 0.02])
     z_estimates = [EST_DA, EST_DB, EST_V]                        # D_A, D_B, v of Z
-    for hold, z_moves in ((1.0, False), (0.0, True)):
+    for hold, excess_z, z_moves in ((1.0, -1.0, False), (1.0, 1.0, True), (0.0, -1.0, True)):
         law[LAW_HOLD_SATURATED] = hold
         est, s, u = est0.copy(), np.zeros(5), np.zeros(5)
         for _ in range(100):
-            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (False, False, True, False, False))
-        assert np.any(est[z_estimates] != est0[z_estimates]) == z_moves
+            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0, 0.0, excess_z, 0.0, 0.0))
+        assert s[2] > 0.0
+        assert np.any(est[z_estimates] != est0[z_estimates]) == z_moves, (hold, excess_z)
         assert est[EST_V + 2] != est0[EST_V + 2] and est[2] != est0[2]   # psi's v and X's v adapt
         assert u[2] != 0.0
-    assert N_EST == 27
 
 
 @pytest.mark.parametrize("sigma", [0.0, 2.0])

@@ -21,22 +21,23 @@ G_DT = COMMON_GAINS.offset("dt")
 
 
 @kernel_jit
-def _held(state, d):
-    """True when the last sample's coil currents could not deliver DOF d's command
-    (a coil at its limit: allocation.modal_component of what was allocated), for
-    the law's hold_when_saturated."""
-    return abs(state[S_U + d] - modal_component(state[S_I_CMD:S_I_CMD + 5], d)) > 1e-6 * (1.0 + abs(state[S_U + d]))
+def _excess(state, d):
+    """The last sample's command on DOF d minus what the allocated coil currents
+    deliver (allocation.modal_component; 0 unless a coil was at its limit), for the
+    law's hold_when_saturated."""
+    e = state[S_U + d] - modal_component(state[S_I_CMD:S_I_CMD + 5], d)
+    return e if abs(e) > 1e-6 * (1.0 + abs(state[S_U + d])) else 0.0
 
 
 @kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
-    held = (_held(state, 0), _held(state, 1), _held(state, 2), _held(state, 3), _held(state, 4))
+    excess = (_excess(state, 0), _excess(state, 1), _excess(state, 2), _excess(state, 3), _excess(state, 4))
     begin(t, pose, coil_currents, gains, state)
     if gains[G_EST_POSE] == 1.0:
         pose = state[S_OBS:S_OBS + 15:3]           # the observer's pose: y of (y, y', d) per DOF
     adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
                  gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
-                 state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5], held)
+                 state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5], excess)
     load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
 

@@ -19,9 +19,15 @@ Beyond the paper, each selectable and off for the paper's exact laws:
   dead_zone   no adaptation while |s| is below dead_zone (per DOF)
   hold_when_saturated
               no adaptation on a DOF whose last command the coils could not
-              deliver (`held`, from the allocation): the error then is the
-              actuators' limit, and adapting on it learns a plant that is not
-              there.  From the Table II offsets with 0.4 kg, IA at its limit for
+              deliver (`excess`, from the allocation) when it would push the
+              command further that way: the error then is the actuators'
+              limit, and adapting on it learns a plant that is not there.  Every
+              estimate's update moves u by -s x (a square) x gamma dt (u1, u2:
+              -(b zeta + a y + v); u3..u5: D_A E - D_B N - D_C H - v), so the
+              rule is: hold while s x excess < 0.  Adaptation that brings the
+              command back goes on (a freeze in both directions held a frozen
+              load estimate at the limit and drove the carrier onto a stop with
+              the paper's gains).  From the Table II offsets with 0.4 kg, IA at its limit for
               80 ms had sent psi 6 mrad past zero, and it had not settled after
               0.5 s while the estimates relaxed; with 0.35 kg it settled in
               0.19 s, 0.07 s with the hold (README, Headroom)
@@ -48,7 +54,7 @@ LAW_LAM1 = 8           # Lam1 diag (a root of s^2 + G_D s + G_P)
 LAW_PROJECTION = 11    # floor of b_hat, D_B_hat as a fraction of their initial values; 0 = off
 LAW_SIGMA = 12         # 1/s
 LAW_DEAD_ZONE = 13     # 5 values, on |s| per DOF
-LAW_HOLD_SATURATED = 18   # 1: no adaptation on a DOF while `held` (the coils could not deliver its command)
+LAW_HOLD_SATURATED = 18   # 1: no adaptation on a DOF that pushes its undeliverable command further (`excess`)
 N_LAW = 19
 
 
@@ -59,11 +65,11 @@ def _adapt(est, k, rate, gamma, est0, sigma, dt, active):
 
 
 @kernel_jit
-def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, held):
+def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, excess):
     """Modal commands u[0:5] from the pose, its rates and the reference; updates
     the estimates est (27) in place; the sliding variables go to s_out (5).
-    held: 5 booleans, the DOFs the coils could not deliver last sample (used with
-    LAW_HOLD_SATURATED)."""
+    excess: 5 floats, the last sample's command minus what the coils delivered
+    (allocation.modal_component; used with LAW_HOLD_SATURATED)."""
     sigma = law[LAW_SIGMA]
     hold = law[LAW_HOLD_SATURATED] != 0.0
     # ---- lateral: X and theta, eq. 3.9 and 3.17
@@ -76,7 +82,7 @@ def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, held):
         s_out[d] = s
         k = EST_LATERAL + 3 * d
         u[d] = -(est[k + 1] * zeta + est[k] * pose[d] + est[k + 2])
-        active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and held[d])
+        active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and s * excess[d] < 0.0)
         _adapt(est, k, pose[d] * s, gamma, est0, sigma, dt, active)
         _adapt(est, k + 1, s * zeta, gamma, est0, sigma, dt, active)
         _adapt(est, k + 2, s, gamma, est0, sigma, dt, active)
@@ -98,7 +104,7 @@ def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, held):
         s = e_dot + law[LAW_LAM1 + i] * e
         s_out[d] = s
         u[d] = est[EST_DA + i] * pose[d] - est[EST_DB + i] * n - dch[i] - est[EST_V + i]
-        active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and held[d])
+        active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and s * excess[d] < 0.0)
         _adapt(est, EST_DA + i, -pose[d] * s, gamma, est0, sigma, dt, active)
         _adapt(est, EST_DB + i, s * n, gamma, est0, sigma, dt, active)
         _adapt(est, EST_V + i, s, gamma, est0, sigma, dt, active)

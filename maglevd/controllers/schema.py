@@ -149,8 +149,9 @@ SECTIONS = {
             "dead_zone": Param([0.0] * 5, "floats", "m/s, rad/s", "no adaptation while |s| is below", length=5,
                                min=0.0),
             "hold_when_saturated": Param(True, "bool", "", "no adaptation on a DOF whose last command the "
-                                         "coils could not deliver (a coil at its limit): the anti-windup of "
-                                         "the estimates.  From the Table II offsets with 0.35 kg it takes psi's "
+                                         "coils could not deliver (a coil at its limit) where it would push the "
+                                         "command further that way: the anti-windup of the estimates "
+                                         "(adaptive_law.py).  From the Table II offsets with 0.35 kg it takes psi's "
                                          "settling from 0.19 to 0.07 s; false: the paper's law"),
             "estimated_pose": Param(False, "bool", "", "the law works on the observer's pose (its errors and its "
                                     "model terms) instead of the measured one, with controller.rates: observer.  "
