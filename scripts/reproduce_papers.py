@@ -37,7 +37,7 @@ PAPER001_BW = (53.15, 50.93, 46.95, 53.63, 41.38)   # Hz, kinematic partition, 2
 # (label, a config whose controller section is used, overrides); the scenario is configs/table2.yaml
 # round one's controllers: rates from the velocity filter, the error from the measured pose,
 # each coil clipped alone, the reference a step, the PID always integrating (and the adaptive
-# law's slower v3)
+# law's slower v3, its v1 and no hold of its estimates while a coil is at its limit)
 ROUND_ONE = {"controller.rates": "filter", "controller.observer.pose": "measured",
              "controller.allocation.enabled": False, "controller.reference_rate.Z": 0.0,
              "controller.reference_rate.phi": 0.0, "controller.reference_rate.psi": 0.0,
@@ -45,7 +45,9 @@ ROUND_ONE = {"controller.rates": "filter", "controller.observer.pose": "measured
 CONTROLLERS = [
     ("adaptive", None, {"controller.type": "adaptive"}),
     ("adaptive, round one", None, dict(ROUND_ONE, **{"controller.type": "adaptive",
-                                                      "controller.adaptive.gamma.v3": 1e4})),
+                                                      "controller.adaptive.gamma.v3": 1e4,
+                                                      "controller.adaptive.gamma.v1": 25.0,
+                                                      "controller.adaptive.hold_when_saturated": False})),
     ("adaptive, paper gains", "configs/paper000.yaml", {}),
     ("adaptive fast", "configs/adaptive_fast.yaml", {}),
     ("pid kinematic", None, {"controller.type": "pid", "controller.partition": "kinematic"}),
