@@ -82,3 +82,21 @@ def test_the_endpoint_error_points_at_a_real_readme_section():
     assert "\n## The real-time daemon\n" in readme
     section = readme.split("\n## The real-time daemon\n")[1].split("\n## ")[0]
     assert "**Security.**" in section and "allow_remote_control" in section
+
+
+def test_a_logged_config_from_before_a_key_existed_is_completed_with_what_the_code_did_then():
+    """maglevd.log.reader completes a log's config (loader.complete): a key added
+    since takes its `absent` value where the schema gives one (the adaptive law's
+    hold of its estimates did not exist: False, not today's default True), else
+    its default; a missing section is filled whole."""
+    from maglevd.config.loader import complete
+    old = defaults()
+    del old["controller"]["adaptive"]["hold_when_saturated"]
+    del old["plant"]["payload_mass"]
+    del old["log"]
+    assert defaults()["controller"]["adaptive"]["hold_when_saturated"] is True
+    done = complete(old)
+    assert done["controller"]["adaptive"]["hold_when_saturated"] is False
+    assert done["plant"]["payload_mass"] == defaults()["plant"]["payload_mass"]
+    assert done["log"] == defaults()["log"]
+    assert complete(defaults()) == defaults()                 # a complete config is left as it is

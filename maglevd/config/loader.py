@@ -10,6 +10,7 @@ import re
 
 import yaml
 
+from maglevd.config.param import NOT_SET
 from maglevd.config.schema import SCHEMA, Param
 from sim_plant.events import EVENT_KINDS
 
@@ -39,6 +40,20 @@ def read_yaml(text):
 def defaults(schema=SCHEMA):
     """The configuration with every key at its default."""
     return {k: defaults(v) if isinstance(v, dict) else copy.deepcopy(v.default) for k, v in schema.items()}
+
+
+def complete(config, schema=SCHEMA):
+    """A logged config with every key the schema has: a key the log's version did
+    not have takes its Param.absent (what the code did before the key existed),
+    else its default.  In place; returns config."""
+    for k, v in schema.items():
+        if isinstance(v, dict):
+            if not isinstance(config.get(k), dict):
+                config[k] = {}
+            complete(config[k], v)
+        elif k not in config:
+            config[k] = copy.deepcopy(v.default if v.absent is NOT_SET else v.absent)
+    return config
 
 
 def _all_keys(schema, prefix=""):

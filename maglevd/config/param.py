@@ -3,6 +3,9 @@ from dataclasses import dataclass
 from typing import Any
 
 
+NOT_SET = object()
+
+
 @dataclass(frozen=True)
 class Param:
     default: Any
@@ -15,6 +18,9 @@ class Param:
     length: int | None = None
     choices: tuple = ()
     nullable: bool = False
+    # the value that reproduces what the code did before this key existed: a log
+    # written then has no such key, and replaying it must not take the new default
+    absent: Any = NOT_SET
 
 
 def _pos(default, unit, doc, **kw):

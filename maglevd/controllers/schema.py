@@ -96,7 +96,7 @@ SECTIONS = {
                                        "saturates IA (Monte Carlo 82 % against 94 %, README)"),
         "reference_deceleration": Param(0.6, "float", "", "the fraction of each ramp's time spent decelerating "
                                         "to rest at its end (0: the ramp ends at full speed, and the coils must "
-                                        "stop the carrier at once)", min=0.0, max=1.0),
+                                        "stop the carrier at once)", min=0.0, max=1.0, absent=0.0),
         "excitation": {
             "dof": Param("none", "str", "", "DOF the reference excitation is added to", choices=("none",) + DOF_NAMES),
             "kind": Param("chirp", "str", "", "logarithmic chirp f0->f1, or sine at f0", choices=("chirp", "sine")),
@@ -121,7 +121,8 @@ SECTIONS = {
                                            "integration while its reference ramps (controllers/reference.py): "
                                            "the lag behind a ramp, integrated, is an overshoot at its end.  phi "
                                            "only: Z and psi carry a payload's load and moment during the move "
-                                           "(Monte Carlo, README)", length=5, min=0.0, max=1.0),
+                                           "(Monte Carlo, README)", length=5, min=0.0, max=1.0,
+                                           absent=[0.0] * 5),
             },
             "naive": {           # sensor j -> nearest coil, A per m of sensor reading
                 "kp": Param(NAIVE_KP, "floats", "A/m", "sensors 1..5", length=5, min=0.0),
@@ -152,7 +153,7 @@ SECTIONS = {
                                          "coils could not deliver (a coil at its limit) where it would push the "
                                          "command further that way: the anti-windup of the estimates "
                                          "(adaptive_law.py).  From the Table II offsets with 0.35 kg it takes psi's "
-                                         "settling from 0.19 to 0.07 s; false: the paper's law"),
+                                         "settling from 0.19 to 0.07 s; false: the paper's law", absent=False),
             "estimated_pose": Param(False, "bool", "", "the law works on the observer's pose (its errors and its "
                                     "model terms) instead of the measured one, with controller.rates: observer.  "
                                     "Less noise, more lag: what configs/adaptive_fast.yaml needs"),

@@ -20,7 +20,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from hal.backends import card_class
-from maglevd.config.loader import read_yaml
+from maglevd.config.loader import complete, read_yaml
 from maglevd.controllers.layout import COMMON_STATE
 from maglevd.controllers.registry import controller_entry
 from maglevd.controllers.table import CONTROLLERS
@@ -63,7 +63,8 @@ class Log:
         if self.summary is None or "maglevd.config" not in metadata:
             self._f.close()
             raise LogError(f"{path}: not a maglevd log (no maglevd.config metadata)")
-        self.config = read_yaml(metadata["maglevd.config"]["yaml"])
+        # keys added since the log was written take what the code did then (loader.complete)
+        self.config = complete(read_yaml(metadata["maglevd.config"]["yaml"]))
         self.format_version = metadata["maglevd.config"].get("format_version")
         self.derived = metadata.get("maglevd.derived", {})
         self.topics = {c.topic: c for c in self.summary.channels.values()}
