@@ -61,7 +61,7 @@ def payload_capacity(plant, current_limit):
     point mass at the centre, so it adds weight and no moment: the holding
     currents are affine in it, i(m) = i(0) + m (i(1 kg) - i(0)), and each coil's
     limit is where |i_k(m)| reaches current_limit[k].  Two solves instead of a
-    bisection (a campaign report asks it of every run; tests/test_headroom.py
+    bisection (a campaign report asks it of every run; tests/test_campaign.py
     checks it against the bisection)."""
     limit = np.asarray(current_limit, dtype=float)
     i0 = holding_currents(plant, 0.0)

@@ -339,10 +339,11 @@ def test_the_yield_by_share_of_each_runs_own_capacity():
     meta = {"limits": ["settling_2pct_s.Z <= 0.05"], "grid_keys": ["controller.type"]}
     rows = [{"run_id": k, "param:controller.type": c, "settling_2pct_s.Z": z, "invalid": ""}
             for k, (c, z) in enumerate([("pid", 0.03), ("pid", 0.04), ("pid", 0.07), ("adaptive", 0.03),
-                                        ("adaptive", 0.03)])]
-    share = {0: 0.1, 1: 0.55, 2: 0.65, 3: 0.2, 4: 0.95}
+                                        ("adaptive", 0.03), ("adaptive", 0.09)])]
+    share = {0: 0.1, 1: 0.55, 2: 0.65, 3: 0.2, 4: 0.95, 5: float("inf")}     # 5: a plant that holds nothing
     out = {tuple(g["group"].values())[0]: g for g in yield_by_capacity(rows, share, meta)}
-    assert out["pid"]["all_pass_below"] == 0.65 and out["adaptive"]["all_pass_below"] is None
+    assert out["pid"]["all_pass_below"] == 0.65 and out["adaptive"]["all_pass_below"] == float("inf")
+    assert out["adaptive"]["bands"][-1] == {"from": 1.0, "to": float("inf"), "passed": 0, "of": 1}
     assert [(b["from"], b["passed"], b["of"]) for b in out["pid"]["bands"]] == [(0.0, 1, 1), (0.5, 1, 1), (0.6, 0, 1)]
     text = format_text({"runs": 5, "finished": 5, "invalid": 0, "limits": [], "worst": [], "sensitivity": [],
                         "yield_by_capacity": list(out.values())})
@@ -392,7 +393,7 @@ def test_the_yield_per_controller_and_the_payload_held_per_controller():
     assert held == {"pid": 0.1, "adaptive": 0.2}          # pid's 0.3 kg pass does not count past its 0.2 kg fault
 
 
-def test_the_embedded_clusters_workers_keep_glibcs_adaptive_malloc():
+def test_the_embedded_clusters_workers_keep_glibcs_adaptive_malloc(monkeypatch):
     """Dask's nannies set MALLOC_TRIM_THRESHOLD_ (in their workers and in this
     process's environment): a fixed threshold turns glibc's adaptive mmap
     threshold off, and every array over 128 kB is faulted in afresh.  The
@@ -400,7 +401,8 @@ def test_the_embedded_clusters_workers_keep_glibcs_adaptive_malloc():
     anything this process starts later."""
     import os
     from maglevd.campaign.runner import open_client
-    before = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    before = None
     client, _ = open_client(None, 1)
     try:
         client.wait_for_workers(1)

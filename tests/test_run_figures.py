@@ -133,4 +133,40 @@ def test_a_campaign_run_in_chunks_keeps_the_same_samples_as_one_whole_run():
     assert cols.shape == (rows.shape[0], run_one.N_FIGURE_COLUMNS)
     assert np.array_equal(cols, run_one.figure_columns(rows, loop))
     assert np.array_equal(cols[:, run_one.C_POSE], rows[:, loop.layout.pose])
-    assert run_one.figures_row(cols, loop2, config) == run_one.metrics_row(rows, loop, config)
+    a, b = run_one.figures_row(cols, loop2, config), run_one.metrics_row(rows, loop, config)
+    assert a.keys() == b.keys()
+    assert all(a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) for k in a)     # NaN equal to NaN
+
+
+def test_a_nan_reference_is_the_configured_one_in_the_dof_figures():
+    """Where no controller state was logged the reference is NaN: dof_figures
+    measures against ref0 there (a nonzero one, so it shows), as report.reference
+    filled it before the kernel; and a step larger than the ramp rate is a step."""
+    t, pose, ref, steps = _signals(4)
+    ref0 = np.array([1e-5, -2e-4, 3e-5, 1e-4, -1e-4])
+    holey = ref.copy()
+    holey[:300, 3] = np.nan                                 # phi: no reference logged for the first 15 ms
+    holey[2000:, 4] = np.nan                                # psi: none after 0.1 s
+    a, b = np.empty((5, rf.N_DOF_FIGURES)), np.empty((5, rf.N_DOF_FIGURES))
+    rf.dof_figures(t, pose, holey, ref0, steps, *STEADY, a)
+    filled = np.where(np.isnan(holey), ref0, holey)
+    rf.dof_figures(t, pose, filled, ref0, steps, *STEADY, b)
+    assert np.array_equal(a, b, equal_nan=True)
+    steady = slice(*STEADY)
+    for k in (3, 4):
+        e = pose[:, k] - _setpoint_numpy(filled[:, k], steps[k])
+        assert a[k, rf.D_INITIAL] == e[0]
+        assert a[k, rf.D_STEADY_MEAN] == pytest.approx(np.mean(e[steady]), rel=1e-6, abs=1e-15)
+        if abs(e[0]) > 10 * metrics.rms(e[steady] - np.mean(e[steady])):
+            assert a[k, rf.D_SETTLE_2] == metrics.settling_time(t, e, 0.02)
+            assert (a[k, rf.D_OVERSHOOT], a[k, rf.D_OVERSHOOT_PCT]) == pytest.approx(metrics.overshoot(e))
+
+
+def test_the_figures_refuse_columns_of_different_lengths():
+    """The kernels index without bounds checks: a truncated column (a recovered log's
+    /sim/truth shorter than its samples) is an error naming it, not a read past the end."""
+    from maglevd.config.loader import defaults
+    from maglevd.tools.report import transient_and_effort
+    t, pose, ref, _ = _signals(0)
+    with pytest.raises(ValueError, match="pose is"):
+        transient_and_effort(t, pose[:-10], ref, pose, pose, defaults(), RATE, slice(3000, 4000))

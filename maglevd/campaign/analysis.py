@@ -83,7 +83,7 @@ def yield_by_capacity(rows, share, meta):
     for g, runs in sorted(groups.items(), key=lambda kv: str(kv[0])):
         bands = []
         for lo, hi in zip(CAPACITY_BANDS[:-1], CAPACITY_BANDS[1:]):
-            inside = [ok for f, ok in runs if lo <= f < hi]
+            inside = [ok for f, ok in runs if lo <= f < hi or (hi == math.inf and f == math.inf)]
             if inside:
                 bands.append({"from": lo, "to": hi, "passed": sum(inside), "of": len(inside)})
         missed = [f for f, ok in runs if not ok]

@@ -1,6 +1,7 @@
 """One campaign run in the worker: the simulated stage in lockstep (the kernels of
 `maglevd sim`), then its metrics as one flat row (`maglevd report`'s own
 functions: maglevd.tools.report.transient_and_effort).  No MCAP is written."""
+import threading
 import time
 
 import numpy as np
@@ -28,12 +29,12 @@ def _make(config):
 
 def simulate(config, duration_s, reuse=False):
     """(rows, loop) of a lockstep run: every sample row in memory.  reuse: write
-    into this process's one reused buffer (valid until the next reuse call), so a
-    campaign does not page-fault a fresh ~9 MB array in for every run."""
+    into this thread's one reused buffer (valid until this thread's next reuse
+    call), so a campaign does not page-fault a fresh ~9 MB array in for every run."""
     rate = config["loop"]["rate_hz"]
     n = int(round(duration_s * rate))
     loop = _make(config)
-    rows = _reused_rows(n, loop.layout.width) if reuse else np.zeros((n, loop.layout.width))
+    rows = _reused("rows", n, loop.layout.width) if reuse else np.zeros((n, loop.layout.width))
     loop.entry.run_lockstep(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, 0, rows)
     return rows, loop
 
@@ -44,16 +45,17 @@ def simulate_figure_columns(config, duration_s, reuse=False):
     buffer, gathered after each chunk: the same samples as simulate (every
     sample's seq and time are the same), but ~9 MB of rows are never written out
     of the cache and read back (measured: the loop 4 % faster, the figures 3x).
-    reuse: the columns in this process's one reused buffer too (valid until the
-    next reuse call): no fresh 1.7 MB array a run, which the allocator may hand
-    back to the kernel and fault in again (under Dask's MALLOC_TRIM_THRESHOLD_
-    it did, every run: README, Campaigns)."""
+    reuse: the chunk and the columns in this thread's reused buffers (valid until
+    its next reuse call; without it both are fresh): no fresh 1.7 MB array a
+    run, which the allocator may hand back to the kernel and fault in again
+    (under Dask's MALLOC_TRIM_THRESHOLD_ it did, every run: README, Campaigns)."""
     rate = config["loop"]["rate_hz"]
     n = int(round(duration_s * rate))
     loop = _make(config)
-    chunk = _reused_rows(min(n, CHUNK_SAMPLES), loop.layout.width)
+    m = min(n, CHUNK_SAMPLES)
+    chunk = _reused("chunk", m, loop.layout.width) if reuse else np.zeros((m, loop.layout.width))
     index = _figure_column_index(loop)
-    cols = _reused_columns(n) if reuse else np.empty((n, N_FIGURE_COLUMNS))
+    cols = _reused("columns", n, N_FIGURE_COLUMNS) if reuse else np.empty((n, N_FIGURE_COLUMNS))
     for k0 in range(0, n, CHUNK_SAMPLES):
         k1 = min(k0 + CHUNK_SAMPLES, n)
         loop.entry.run_lockstep(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, k0,
@@ -63,25 +65,17 @@ def simulate_figure_columns(config, duration_s, reuse=False):
     return cols, loop
 
 
-_rows_buffer = np.zeros(0)
-_columns_buffer = np.zeros(0)
+_buffers = threading.local()      # per thread: a worker's warm-up runs on its event loop's thread
 
 
-def _reused_rows(n, width):
-    """n x width rows out of one buffer kept for the process (grown when needed);
-    every row is overwritten by the run."""
-    global _rows_buffer
-    if _rows_buffer.size < n * width:
-        _rows_buffer = np.zeros(n * width)
-    return _rows_buffer[:n * width].reshape(n, width)
-
-
-def _reused_columns(n):
-    """n x N_FIGURE_COLUMNS out of one buffer kept for the process (grown when needed)."""
-    global _columns_buffer
-    if _columns_buffer.size < n * N_FIGURE_COLUMNS:
-        _columns_buffer = np.zeros(n * N_FIGURE_COLUMNS)
-    return _columns_buffer[:n * N_FIGURE_COLUMNS].reshape(n, N_FIGURE_COLUMNS)
+def _reused(name, n, width):
+    """n x width out of this thread's one buffer of that name (grown when needed);
+    the caller overwrites what it reads."""
+    buf = getattr(_buffers, name, None)
+    if buf is None or buf.size < n * width:
+        buf = np.zeros(n * width)
+        setattr(_buffers, name, buf)
+    return buf[:n * width].reshape(n, width)
 
 
 def _figure_column_index(loop):

@@ -27,7 +27,9 @@ Beyond the paper, each selectable and off for the paper's exact laws:
               rule is: hold while s x excess < 0.  Adaptation that brings the
               command back goes on (a freeze in both directions held a frozen
               load estimate at the limit and drove the carrier onto a stop with
-              the paper's gains).  From the Table II offsets with 0.4 kg, IA at its limit for
+              the paper's gains).  Not covered: a lateral estimate's change
+              moves u1, u2 and so a held vertical DOF's D_C H terms (second
+              order); a held DOF's estimates do not leak (sigma) either.  From the Table II offsets with 0.4 kg, IA at its limit for
               80 ms had sent psi 6 mrad past zero, and it had not settled after
               0.5 s while the estimates relaxed; with 0.35 kg it settled in
               0.19 s, 0.07 s with the hold (README, Headroom)
@@ -46,7 +48,7 @@ ESTIMATE_NAMES = ("a11", "b11", "v1", "a22", "b22", "v2", "DA_Z", "DA_phi", "DA_
                   "a51", "a52")
 
 # per-parameter gain layout mirrors the estimates: gamma[k] adapts est[k]
-# law parameters, 18 values
+# law parameters, 19 values
 LAW_LAM = 0            # lam for X, theta
 LAW_GP = 2             # G_P diag
 LAW_GD = 5             # G_D diag

@@ -21,7 +21,7 @@ from maglevd.controllers.default_gains import (
 )
 from maglevd.controllers.table import choices
 
-ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v3 on the Monte Carlo (README)
+ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 and v3 on the Monte Carlo (README)
     "a11": 1e3, "b11": 1e-4, "v1": 10.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
     "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
     "v3": 3e5, "v4": 60.0, "v5": 120.0,

@@ -79,6 +79,10 @@ def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, s
     reference); `steady` is the slice of samples at rest.  `maglevd report`
     and the campaign workers (maglevd.campaign.run_one) both compute it here, in one
     compiled pass (run_figures)."""
+    n = len(t)
+    for name, a in (("pose", pose), ("reference", ref), ("coil currents", coil_currents), ("DAC codes", dac_codes)):
+        if a.shape != (n, 5):           # the kernels index without bounds checks
+            raise ValueError(f"transient_and_effort: {name} is {a.shape}, not ({n}, 5) like the time column")
     c = config["controller"]
     # a ramp at reference_rate is measured from its end (run_figures.setpoint_column); an excitation does not slew
     steps = np.zeros(5) if c["excitation"]["dof"] != "none" else \

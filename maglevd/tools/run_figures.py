@@ -6,8 +6,8 @@ maglevd.tools.report.transient_and_effort); the definitions are metrics.py's
 
 Why compiled: a campaign run of 0.5 s simulates in about 10 ms, and the same
 figures from some hundred NumPy calls over strided columns took another 2.3 ms
-(22 % of the run, all of it holding the worker's GIL).  One pass here takes a
-tenth of that.  Not on the cycle's path, so it may allocate (plain njit, not
+(22 % of the run, all of it holding the worker's GIL).  Two passes here take
+0.35 ms.  Not on the cycle's path, so it may allocate (plain njit, not
 hal.kernel_jit's no-refcount options).
 """
 import math
