@@ -86,7 +86,7 @@ def main():
     ap.add_argument("--batch", type=int, help="runs per task (default: the campaign's own choice)")
     a = ap.parse_args()
     from maglevd.campaign.results import ResultStore
-    from maglevd.campaign.run_one import run_config, simulate
+    from maglevd.campaign.run_one import run_config, simulate, simulate_figure_columns
     from maglevd.campaign.runner import WarmUp, auto_batch, warm_configs, open_client, run_campaign
     from maglevd.campaign.spec import load_campaign
     from maglevd.config.loader import apply_override, load
@@ -133,7 +133,7 @@ def main():
         # the same work three ways, in --rounds rounds, so a host slower for a minute
         # falls on all of them: one process back to back, plain processes, the campaign;
         # and the loop's own speed beside them (the ideal the campaign is held to)
-        serial, plain, campaign, loop_speed, first = [], [], [], [], []
+        serial, plain, campaign, loop_speed, chunk_speed, first = [], [], [], [], [], []
         for k in range(a.rounds):
             t0 = time.perf_counter()
             for r in camp.runs:
@@ -146,17 +146,23 @@ def main():
                          on_rows=lambda done, failed: first.append(time.perf_counter() - t0) if done and len(first) == k else None)
             campaign.append(time.perf_counter() - t0)
             n_rows = len(store.rows())
-            w = []
+            # the loop alone two ways: into whole rows (maglevd sim) and in the campaign's chunks;
+            # the ideal takes the faster
+            w, wc = [], []
             for _ in range(3):
                 t0 = time.perf_counter()
                 simulate(configs[0], 1.0, reuse=True)
                 w.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                simulate_figure_columns(configs[0], 1.0, reuse=True)
+                wc.append(time.perf_counter() - t0)
             loop_speed.append(1.0 / statistics.median(w))
+            chunk_speed.append(1.0 / statistics.median(wc))
         client.close()
         client.cluster.close()
     serial_s, plain_s, campaign_s = (statistics.median(x) for x in (serial, plain, campaign))
     throughput = statistics.median(s_ / c_ for s_, c_ in zip(serial, campaign))
-    per_core = statistics.median(loop_speed)
+    per_core = max(statistics.median(loop_speed), statistics.median(chunk_speed))
     sim_total = a.runs * a.seconds
     ideal = sim_total / per_core / a.workers
     ideal_runs = serial_s / a.workers            # the same runs' own per-core speed
@@ -172,7 +178,9 @@ def main():
     print(f"  (medians of {a.rounds} rounds, each: one process, plain processes, the campaign, the loop alone)")
     print(f"  one process, back to back: {serial_s:6.1f} s  ({a.runs / serial_s:.1f} runs/s); rounds "
           + ", ".join(f"{x:.2f}" for x in serial))
-    print(f"  the loop alone beside them: {per_core:.1f}x real time per core; rounds " + ", ".join(f"{x:.1f}" for x in loop_speed))
+    print(f"  the loop alone beside them: {statistics.median(loop_speed):.1f}x real time per core into whole rows, "
+          f"{statistics.median(chunk_speed):.1f}x in the campaign's chunks (the ideal takes {per_core:.1f}x); rounds "
+          + ", ".join(f"{x:.1f}/{y:.1f}" for x, y in zip(loop_speed, chunk_speed)))
     print(f"  campaign, {what}: {campaign_s:6.1f} s  ({n_rows / campaign_s:.1f} runs/s), "
           f"throughput {throughput:.2f}x one process (target >= 1.8x; rounds "
           + ", ".join(f"{s_ / c_:.2f}" for s_, c_ in zip(serial, campaign)) + "); "
