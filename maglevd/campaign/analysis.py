@@ -24,15 +24,12 @@ def analyse(rows, meta):
         y, lo, hi = yield_interval(sum(passed_all), len(valid))
         out["yield"] = {"passed": sum(passed_all), "of": len(valid), "yield": y, "low": lo, "high": hi}
         # per value of the grid's categorical keys (a robustness Monte Carlo per controller)
-        grid = [k for k in meta.get("grid_keys", []) if not all(_is_num(r.get("param:" + k)) for r in valid)]
-        if grid:
-            groups = {}
-            for r, ok in zip(valid, passed_all):
-                groups.setdefault(tuple(r.get("param:" + k) for k in grid), []).append(ok)
+        groups = categorical_groups(valid, passed_all, meta)
+        if groups and groups[0][0]:                 # only when the grid has categorical keys
             out["yield_by"] = []
-            for g, oks in sorted(groups.items(), key=lambda kv: str(kv[0])):
+            for group, oks in groups:
                 y, lo, hi = yield_interval(sum(oks), len(oks))
-                out["yield_by"].append({"group": dict(zip(grid, g)), "passed": sum(oks), "of": len(oks),
+                out["yield_by"].append({"group": group, "passed": sum(oks), "of": len(oks),
                                         "yield": y, "low": lo, "high": hi})
     params = [k for k in meta["keys"]]
     for lim in limits:
@@ -63,6 +60,16 @@ def analyse(rows, meta):
     return out
 
 
+def categorical_groups(rows, values, meta):
+    """[(group, [value per row of it])] sorted, grouping rows by the values of the
+    grid's categorical keys (one group, {}, when it has none); values[i] is row i's."""
+    grid = [k for k in meta.get("grid_keys", []) if not all(_is_num(r.get("param:" + k)) for r in rows)]
+    groups = {}
+    for r, v in zip(rows, values):
+        groups.setdefault(tuple(r.get("param:" + k) for k in grid), []).append(v)
+    return [(dict(zip(grid, g)), vs) for g, vs in sorted(groups.items(), key=lambda kv: str(kv[0]))]
+
+
 CAPACITY_BANDS = (0.0, 0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, math.inf)
 
 
@@ -75,19 +82,15 @@ def yield_by_capacity(rows, share, meta):
     every limit)."""
     limits = parse_limits(meta.get("limits") or [])
     valid = [r for r in rows if not r.get("invalid") and r["run_id"] in share]
-    grid = [k for k in meta.get("grid_keys", []) if not all(_is_num(r.get("param:" + k)) for r in valid)]
-    groups = {}
-    for r in valid:
-        groups.setdefault(tuple(r.get("param:" + k) for k in grid), []).append((share[r["run_id"]], meets(limits, r)))
     out = []
-    for g, runs in sorted(groups.items(), key=lambda kv: str(kv[0])):
+    for group, runs in categorical_groups(valid, [(share[r["run_id"]], meets(limits, r)) for r in valid], meta):
         bands = []
         for lo, hi in zip(CAPACITY_BANDS[:-1], CAPACITY_BANDS[1:]):
             inside = [ok for f, ok in runs if lo <= f < hi or (hi == math.inf and f == math.inf)]
             if inside:
                 bands.append({"from": lo, "to": hi, "passed": sum(inside), "of": len(inside)})
         missed = [f for f, ok in runs if not ok]
-        out.append({"group": dict(zip(grid, g)), "bands": bands, "all_pass_below": min(missed) if missed else None,
+        out.append({"group": group, "bands": bands, "all_pass_below": min(missed) if missed else None,
                     "largest_share": max(f for f, _ in runs)})
     return out
 

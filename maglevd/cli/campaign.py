@@ -148,12 +148,12 @@ def _campaign(directory, meta):
 def _capacity_shares(camp):
     """run_id -> its payload over its own plant's static limit, with each coil's
     current limit or what the clamp drives through its resistance, if less."""
+    import numpy as np
     from sim_plant.static_load import payload_capacity, reachable_currents
     out = {}
     for r in camp.runs:
         if r.config is None:
             continue
-        import numpy as np
         plant = r.config["plant"]
         try:
             kg, _ = payload_capacity(plant, reachable_currents(plant, r.config["controller"]["current_loop"]

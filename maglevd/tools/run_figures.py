@@ -25,6 +25,27 @@ N_COIL_FIGURES = 9
 
 
 @njit(cache=True, nogil=True)
+def _filled(r, ref0):
+    """A logged reference, or the configured one ref0 where none was logged (NaN)."""
+    return ref0 if math.isnan(r) else r
+
+
+@njit(cache=True, nogil=True)
+def _ramps(a, b, step):
+    """True when a -> b is one sample of a ramp at `step` per sample: a change,
+    and no larger than the rate allows (a step is not a ramp; step <= 0: none)."""
+    d = abs(b - a)
+    return step > 0.0 and d > 0.0 and d <= step * (1.0 + 1e-9)
+
+
+@njit(cache=True, nogil=True)
+def _setpoint_back(r, nxt, value, step, last):
+    """One sample of the setpoint, walking backwards: its own reference r, unless
+    it ramps towards the next sample's nxt -- then the next sample's setpoint value."""
+    return value if not last and _ramps(r, nxt, step) else r
+
+
+@njit(cache=True, nogil=True)
 def setpoint_column(ref, ref0, step, target):
     """What a DOF's transient is measured against: the reference itself, except
     where it slews at controller.reference_rate (the soft start, a rate-limited
@@ -34,21 +55,10 @@ def setpoint_column(ref, ref0, step, target):
     counts them from the release.  step <= 0: the reference throughout.  A NaN
     (no controller state logged there) is the configured reference ref0."""
     n = len(ref)
-    if n == 0:
-        return
-    if step <= 0.0 or n < 2:
-        for j in range(n):
-            target[j] = ref0 if math.isnan(ref[j]) else ref[j]
-        return
-    limit = step * (1.0 + 1e-9)
-    nxt = ref0 if math.isnan(ref[n - 1]) else ref[n - 1]
-    value = nxt
-    target[n - 1] = value
-    for j in range(n - 2, -1, -1):
-        r = ref0 if math.isnan(ref[j]) else ref[j]
-        d = abs(nxt - r)
-        if not (d > 0.0 and d <= limit):          # not a ramp sample: its own value
-            value = r
+    nxt = value = 0.0
+    for j in range(n - 1, -1, -1):
+        r = _filled(ref[j], ref0)
+        value = _setpoint_back(r, nxt, value, step, j == n - 1)
         target[j] = value
         nxt = r
 
@@ -68,16 +78,9 @@ def _first_target(ref, ref0, step, n):
     """The setpoint of sample 0 (setpoint_column's target[0]): the reference at
     the first sample that is not part of a ramp."""
     j = 0
-    if step > 0.0:
-        limit = step * (1.0 + 1e-9)
-        while j < n - 1:
-            a = ref0 if math.isnan(ref[j]) else ref[j]
-            b = ref0 if math.isnan(ref[j + 1]) else ref[j + 1]
-            d = abs(b - a)
-            if not (d > 0.0 and d <= limit):
-                break
-            j += 1
-    return ref0 if math.isnan(ref[j]) else ref[j]
+    while j < n - 1 and _ramps(_filled(ref[j], ref0), _filled(ref[j + 1], ref0), step):
+        j += 1
+    return _filled(ref[j], ref0)
 
 
 @njit(cache=True, nogil=True)
@@ -91,7 +94,7 @@ def dof_figures(t, pose, ref, ref0, steps, steady_start, steady_stop, out):
     sample outside a band is the first found), then one over the samples at rest."""
     n = pose.shape[0]
     m = max(steady_stop - steady_start, 0)
-    e0, band2, band5, sign, limit = np.empty(5), np.empty(5), np.empty(5), np.empty(5), np.empty(5)
+    e0, band2, band5, sign = np.empty(5), np.empty(5), np.empty(5), np.empty(5)
     value, nxt, past = np.zeros(5), np.zeros(5), np.zeros(5)
     last2, last5 = np.full(5, -1), np.full(5, -1)
     rest = np.empty((5, m))
@@ -99,18 +102,10 @@ def dof_figures(t, pose, ref, ref0, steps, steady_start, steady_stop, out):
         e0[k] = pose[0, k] - _first_target(ref[:, k], ref0[k], steps[k], n) if n > 0 else math.nan
         band2[k], band5[k] = 0.02 * abs(e0[k]), 0.05 * abs(e0[k])
         sign[k] = 1.0 if e0[k] > 0.0 else (-1.0 if e0[k] < 0.0 else 0.0)
-        limit[k] = steps[k] * (1.0 + 1e-9)
     for j in range(n - 1, -1, -1):
         for k in range(5):
-            r = ref[j, k]
-            if math.isnan(r):
-                r = ref0[k]
-            if j == n - 1 or steps[k] <= 0.0:
-                value[k] = r
-            else:
-                d = abs(nxt[k] - r)
-                if not (d > 0.0 and d <= limit[k]):      # not a ramp sample: its own value
-                    value[k] = r
+            r = _filled(ref[j, k], ref0[k])
+            value[k] = _setpoint_back(r, nxt[k], value[k], steps[k], j == n - 1)
             nxt[k] = r
             e = pose[j, k] - value[k]
             a = abs(e)
