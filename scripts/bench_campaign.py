@@ -87,7 +87,7 @@ def main():
     a = ap.parse_args()
     from maglevd.campaign.results import ResultStore
     from maglevd.campaign.run_one import run_config, simulate, simulate_figure_columns
-    from maglevd.campaign.runner import WarmUp, auto_batch, warm_configs, open_client, run_campaign
+    from maglevd.campaign.runner import WarmUp, warm_configs, open_client, run_campaign
     from maglevd.campaign.spec import load_campaign
     from maglevd.config.loader import apply_override, load
 
@@ -187,7 +187,7 @@ def main():
           f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.2f} s from the loop's speed "
           f"(target within 15 %; rounds " + ", ".join(f"{100 * (c_ * per_core * a.workers / sim_total - 1):+.0f}" for c_ in campaign)
           + f" %), {100 * (campaign_s / ideal_runs - 1):+.0f} % against {ideal_runs:.2f} s from the runs' own back to back; "
-          f"--batch {a.batch or auto_batch(a.runs, a.workers)}; first rows after {statistics.median(first) if first else float('nan'):.2f} s")
+          f"--batch {a.batch or 'guided'}; first rows after {statistics.median(first) if first else float('nan'):.2f} s")
     print(f"  {a.workers} plain processes at once, no Dask, each its share back to back: {plain_s:6.2f} s, "
           f"{serial_s / plain_s:.2f}x one process: what this machine gives in parallel; the campaign reaches "
           f"{100 * plain_s / campaign_s:.0f} % of it; plain against the ideal {100 * (plain_s / ideal - 1):+.0f} %")

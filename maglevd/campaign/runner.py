@@ -4,7 +4,8 @@ By default an embedded LocalCluster (one single-threaded worker process per core
 nothing to start by hand); `scheduler=ADDRESS` uses a running cluster (`dask
 scheduler` + `dask worker`, dask-jobqueue, Kubernetes).  A worker plugin
 compiles (or loads from the cache) the kernels once per worker before its first
-task.  Each task is a batch of runs, so per-task overhead stays small; tasks of
+task.  Each task is a batch of runs, so per-task overhead stays small, and the
+batches shrink towards the end, so the workers finish together; tasks of
 a lost worker are retried (`retries`).  The loop's kernels release the GIL, so a
 running task never starves the worker's heartbeat.
 """
@@ -32,8 +33,11 @@ CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admi
                   # is then a fresh mapping, faulted in page by page (6x the page faults; two
                   # processes ran at 1.78x one instead of 1.97x).  None unsets it.
                   "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
-TASKS_PER_WORKER = 4       # 400 runs on 2 workers: 50 a task (against 25: 1.71-1.82x one process, not 1.59-1.74x)
+# runs per task (guided_batches): large while plenty is left, few at the end.  400 runs on
+# 2 workers: 64, 64, 64, 52, 39 ... 4, 3 (median of 8 interleaved campaigns 2.63 s, against
+# 2.82 s at 50 a task and 2.84 s at 25)
 MAX_BATCH = 64
+MIN_BATCH = 4
 
 
 class WarmUp(WorkerPlugin):
@@ -44,9 +48,14 @@ class WarmUp(WorkerPlugin):
         self.configs = configs                   # one per distinct controller the campaign runs
 
     def setup(self, worker):
+        import gc
         from maglevd.campaign.run_one import run_config
         for config in self.configs:               # the cycle's kernels and the figures' (run_figures)
             run_config(config, 20 / config["loop"]["rate_hz"])   # an invalid sample: a row, not an error
+        # the worker's ~150 000 objects (Dask, numba, the configs) out of the collector's
+        # reach: a full collection walked them all, about 50 ms a campaign in each worker
+        gc.collect()
+        gc.freeze()
 
 
 def run_batch(batch, duration_s, log_dir, keep, limits):
@@ -105,17 +114,22 @@ def open_client(scheduler=None, workers=None):
     return client, f"embedded LocalCluster, {n} worker process(es)"
 
 
-def auto_batch(n_runs, n_workers):
-    """Runs per task: about TASKS_PER_WORKER tasks per worker (few enough that the
-    per-task round trip is small beside a task, enough that the last ones balance),
-    at most MAX_BATCH runs."""
-    return max(1, min(MAX_BATCH, -(-n_runs // (TASKS_PER_WORKER * max(1, n_workers)))))
+def guided_batches(runs, n_workers):
+    """Guided self-scheduling: each task a 1/(2 x workers) share of the runs still
+    unsubmitted (at most MAX_BATCH, at least MIN_BATCH).  Large tasks while there is
+    plenty left, small ones at the end, so the workers finish together."""
+    out, k = [], 0
+    while k < len(runs):
+        b = min(MAX_BATCH, max(MIN_BATCH, -(-(len(runs) - k) // (2 * max(1, n_workers)))))
+        out.append(runs[k:k + b])
+        k += b
+    return out
 
 
 def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, resume=False, retries=2):
     """Submit every run not stored yet; store rows as batches finish.  on_rows(n_done,
     n_failed_or_invalid) after each; returns (done, failed, invalid) counts.
-    batch_size None: auto_batch for the client's workers."""
+    batch_size None: guided_batches for the client's workers."""
     done_ids = store.done_ids() if resume else set()
     todo = [r for r in camp.runs if r.run_id not in done_ids]
     invalid = [r for r in todo if r.config is None]
@@ -129,8 +143,9 @@ def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, re
         os.makedirs(log_dir, exist_ok=True)
     client.register_plugin(WarmUp(warm_configs(valid)))
     if batch_size is None:
-        batch_size = auto_batch(len(valid), len(client.nthreads()))
-    batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
+        batches = guided_batches(valid, len(client.nthreads()))
+    else:
+        batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
     futures = [client.submit(run_packed_batch, packed([(r.run_id, r.seed, r.params, r.config) for r in b]),
                              camp.duration_s, log_dir, keep, camp.limits, retries=retries, pure=False) for b in batches]
     n_done, n_failed = len(done_ids) + len(invalid), len(invalid)

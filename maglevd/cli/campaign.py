@@ -218,7 +218,7 @@ def register(sub):
     q.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key of the base config")
     q.add_argument("--scheduler", help="a running Dask scheduler's address (default: an embedded LocalCluster)")
     q.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: the cores)")
-    q.add_argument("--batch", type=int, help="runs per task (default: about 4 tasks per worker, at most 64 runs)")
+    q.add_argument("--batch", type=int, help="runs per task (default: a shrinking share of what is left, 64 down to 4 runs)")
     q.add_argument("--resume", action="store_true", help="continue a campaign in --out, skipping finished runs")
     q.add_argument("--keep-logs", action="store_true", help="an MCAP of every run in OUT/logs")
     q.add_argument("--keep-failing", action="store_true", help="an MCAP of every run that fails a limit")

@@ -13,6 +13,7 @@ The modules live in the kernel cache of this state of the source code
 (hal.kernel_cache: a directory per hash of every source file), so an edited
 kernel means new modules and a fresh compile, never stale code.
 """
+import functools
 import hashlib
 import importlib
 import os
@@ -74,9 +75,15 @@ def entry_points(card, control):
     kernels = {"control": control}
     if card is not None:
         kernels.update(read_adc=card.read_adc, write_dac=card.write_dac, safe_output=card.safe_output)
-    imports = "\n".join(f"from {m} import {n} as {alias}" for alias, (m, n) in
-                        sorted((alias, _name_of(k)) for alias, k in kernels.items()))
-    text = _TEMPLATE.format(digest=kernel_cache.sources_digest(), imports=imports) + (_REALTIME if card is not None else "") \
+    return _entry_module(tuple(sorted((alias, _name_of(k)) for alias, k in kernels.items())), card is not None)
+
+
+@functools.lru_cache(maxsize=None)
+def _entry_module(names, realtime):
+    """The entry module for these (alias, (module, name)) kernels: generated,
+    written and imported once per process (a campaign worker asks once a run)."""
+    imports = "\n".join(f"from {m} import {n} as {alias}" for alias, (m, n) in names)
+    text = _TEMPLATE.format(digest=kernel_cache.sources_digest(), imports=imports) + (_REALTIME if realtime else "") \
         + _VERIFY
     name = "maglevd_entry_" + hashlib.sha1(text.encode()).hexdigest()[:16]
     if name in sys.modules:
