@@ -39,7 +39,8 @@ PAPER001_BW = (53.15, 50.93, 46.95, 53.63, 41.38)   # Hz, kinematic partition, 2
 # each coil clipped alone, the reference a step, the PID always integrating (and the adaptive
 # law's slower v3, its v1 and no hold of its estimates while a coil is at its limit)
 ROUND_ONE = {"controller.rates": "filter", "controller.observer.pose": "measured",
-             "controller.allocation.enabled": False, "controller.reference_rate.Z": 0.0,
+             "controller.allocation.enabled": False, "controller.reference_rate.X": 0.0,
+             "controller.reference_rate.Z": 0.0,
              "controller.reference_rate.phi": 0.0, "controller.reference_rate.psi": 0.0,
              "controller.pid.kinematic.integration_band": [0.0] * 5}
 CONTROLLERS = [

@@ -30,7 +30,7 @@ def test_without_the_allocation_and_the_soft_start_the_pid_drops_it():
     reference a step) trips sensor_range with the same payload."""
     payload = 0.9 * static_limit_kg()
     over = ["controller.type=pid", f"plant.payload_mass={payload}", "controller.allocation.enabled=false"]
-    over += [f"controller.reference_rate.{d}=0" for d in ("Z", "phi", "psi")]
+    over += [f"controller.reference_rate.{d}=0" for d in ("X", "Z", "phi", "psi")]
     rows, loop = run_rows(load(f"{REPO}/configs/table2.yaml", over), 16000)
     assert faults.describe(loop.safety[1])["cause"] == "sensor_range"
 

@@ -23,7 +23,16 @@ def has_common_state(module):
     return module.GAINS.fields[:len(COMMON_GAINS.fields)] == COMMON_GAINS.fields
 
 
-def _fill_common(config, gains):
+def reference_rates(config, module=None):
+    """Per DOF the reference's rate (m/s, rad/s; 0: a step): controller.reference_rate,
+    and where that is null the controller module's own (its REFERENCE_RATE; none: a
+    step).  module None: the configured controller's."""
+    own = getattr(module or controller_module(config), "REFERENCE_RATE", {})
+    rates = config["controller"]["reference_rate"]
+    return [rates[n] if rates[n] is not None else own.get(n, 0.0) for n in DOF_NAMES]
+
+
+def _fill_common(config, gains, module):
     c = config["controller"]
     g = lambda name: gains[COMMON_GAINS.slice(name)]   # noqa: E731
     g("dt")[:] = 1.0 / config["loop"]["rate_hz"]
@@ -38,7 +47,7 @@ def _fill_common(config, gains):
     g("v_clamp")[:] = cl["clamp_v"]
     g("i_max")[:] = cl["current_limit"]
     g("ref")[:] = [c["reference"][n] for n in DOF_NAMES]
-    g("ref_rate")[:] = [c["reference_rate"][n] for n in DOF_NAMES]
+    g("ref_rate")[:] = reference_rates(config, module)
     g("ref_sync")[:] = 1.0 if c["reference_coordinated"] else 0.0
     g("ref_decel")[:] = c["reference_deceleration"]
     if c["rates"] == "observer":
@@ -62,7 +71,7 @@ def make_arrays(config, module):
     """(gains, state) for the controller module, from the validated config."""
     gains = np.zeros(module.GAINS.size)
     if has_common_state(module):
-        _fill_common(config, gains)
+        _fill_common(config, gains, module)
     module.fill_gains(config, gains)
     state = np.zeros(module.STATE.size)
     if hasattr(module, "init_state"):

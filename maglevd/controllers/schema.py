@@ -30,8 +30,9 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 a
 }
 
 # the soft start's rates: a payload up to 90 % of the static limit is held from the
-# Table II offsets (README, "Headroom"); X and theta keep their step
-REFERENCE_RATE = {"X": 0.0, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
+# Table II offsets (README, "Headroom"); theta keeps its step; X's (None) is the
+# controller's own (its module's REFERENCE_RATE; registry.reference_rates)
+REFERENCE_RATE = {"X": None, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
 
 SECTIONS = {
     "controller": {
@@ -86,8 +87,10 @@ SECTIONS = {
                       for name in DOF_NAMES},
         "reference_rate": {name: Param(REFERENCE_RATE[name], "float", dof_unit(name) + "/s", "the reference "
                                        "follows a change of controller.reference at most this fast, and on a DOF "
-                                       "with a rate starts from the measured pose (a soft start); 0 = a step",
-                                       min=0.0)
+                                       "with a rate starts from the measured pose (a soft start); 0 = a step; "
+                                       "null = the controller's own (pid kinematic: X at 0.03 m/s, its X "
+                                       "integrator held while the reference moves; the others a step)",
+                                       min=0.0, nullable=True)
                            for name in DOF_NAMES},
         "reference_coordinated": Param(False, "bool", "", "a move's ramps all end together, in the slowest "
                                        "DOF's time (each magnet travels a straight line; controllers/reference.py); "
@@ -117,10 +120,10 @@ SECTIONS = {
                                           "from the Table II offsets it takes theta's overshoot from 0.59 to "
                                           "0.07 mrad, phi's from 0.20 to 0.07.  Z and psi keep theirs",
                                           length=5, min=0.0),
-                "hold_while_moving": Param([0.0, 0.0, 0.0, 1.0, 0.0], "floats", "", "per DOF, 1: no "
+                "hold_while_moving": Param([1.0, 0.0, 0.0, 1.0, 0.0], "floats", "", "per DOF, 1: no "
                                            "integration while its reference ramps (controllers/reference.py): "
-                                           "the lag behind a ramp, integrated, is an overshoot at its end.  phi "
-                                           "only: Z and psi carry a payload's load and moment during the move "
+                                           "the lag behind a ramp, integrated, is an overshoot at its end.  X "
+                                           "and phi: Z and psi carry a payload's load and moment during the move "
                                            "(Monte Carlo, README)", length=5, min=0.0, max=1.0,
                                            absent=[0.0] * 5),
             },

@@ -17,6 +17,7 @@ import numpy as np
 
 from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
+from maglevd.controllers.registry import reference_rates
 from maglevd.log.reader import Log
 from maglevd.tools import metrics, run_figures
 
@@ -85,8 +86,7 @@ def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, s
             raise ValueError(f"transient_and_effort: {name} is {a.shape}, not ({n}, 5) like the time column")
     c = config["controller"]
     # a ramp at reference_rate is measured from its end (run_figures.setpoint_column); an excitation does not slew
-    steps = np.zeros(5) if c["excitation"]["dof"] != "none" else \
-        np.array([c["reference_rate"][name] / rate for name in DOF_NAMES])
+    steps = np.zeros(5) if c["excitation"]["dof"] != "none" else np.array(reference_rates(config)) / rate
     start, stop, _ = steady.indices(len(t))
     ref0 = np.array([c["reference"][name] for name in DOF_NAMES])
     dof = np.empty((5, run_figures.N_DOF_FIGURES))
