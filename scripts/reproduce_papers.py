@@ -3,7 +3,11 @@
 1. Paper 000 Table II: the transient of Fig. 16 (configs/table2.yaml) and of
    Fig. 18 with the 250 g payload, for each controller: settling (2 % band of
    the initial error), overshoot and resolution per DOF.
-2. Paper 001: closed-loop -3 dB bandwidth of each DOF, from a chirp on that
+2. The payload from the Table II offsets, up to 90 % of the actuators' static
+   limit (printed, at the operating point and at the initial pose), for each
+   controller's default design: settling per DOF and its ratio to the empty
+   figure, and the fault if any.
+3. Paper 001: closed-loop -3 dB bandwidth of each DOF, from a chirp on that
    DOF's reference (small amplitude, at rest), for the kinematic and the
    naive partition (and the adaptive controller for comparison).
 
@@ -130,6 +134,37 @@ def effort_at_rest(results):
         print(f"{label + (' +250 g' if payload else ''):27s}{volts}      {peak:7.2f}       {amps} {clamp:8.4f} {heat:7.3f}")
 
 
+PAYLOADS_KG = (0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4)
+
+
+def payloads(workdir, duration):
+    """Settling per DOF from the Table II offsets at each payload, and its ratio to the empty figure."""
+    import numpy as np
+    from sim_plant.static_load import static_payload_limit
+    config = _config("configs/table2.yaml", None, {})
+    limit = config["controller"]["current_loop"]["current_limit"]
+    plant = config["plant"]
+    kg, coil, _ = static_payload_limit(plant, limit)
+    kg0, coil0, currents = static_payload_limit(plant, limit, pose=[plant["initial"][n] for n in DOFS])
+    print()
+    print(f"Payload from the Table II offsets.  Static limit of the actuators (sim_plant.static_load): {kg:.3f} kg at "
+          f"the operating point ({coil} at its limit), 90 % = {0.9 * kg:.3f} kg; {kg0:.3f} kg at the Table II initial "
+          f"pose ({coil0}): a heavier payload cannot be held there and falls until the gaps close")
+    print("2 % settling, true pose, s (ratio to the empty figure); fault")
+    print(f"{'':27s}" + "".join(f"{d:>14s}" for d in DOFS))
+    for ctl in ("pid", "adaptive"):
+        empty = None
+        for m in PAYLOADS_KG:
+            path = _run("configs/table2.yaml", None, {"controller.type": ctl, "plant.payload_mass": m}, duration,
+                        workdir, f"pay_{ctl}_{m}")
+            rep = analyse(path, truth=True)
+            settle = np.array([rep["dof"][d]["settling_2pct_s"] for d in DOFS])
+            empty = settle if empty is None else empty
+            fault = next((e["detail"].get("cause") for e in rep["events"] if e["kind"] == "fault"), "none")
+            print(f"{ctl + f' {m:.2f} kg':27s}" + "".join(f"{s_:8.3f} ({s_ / e:3.1f}x)" for s_, e in zip(settle, empty))
+                  + f"  {fault}")
+
+
 def bandwidths(workdir, duration):
     print()
     print("Paper 001 closed-loop -3 dB bandwidth (Hz) vs ours: log chirp 1-1000 Hz on each DOF's reference")
@@ -187,6 +222,7 @@ def main():
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         effort_at_rest(table2(d, 0.4 if a.quick else 0.8))
+        payloads(d, 0.4 if a.quick else 0.5)
         bandwidths(d, 1.2 if a.quick else 2.1)
     margins()
 

@@ -1,4 +1,5 @@
-"""The largest payload the actuators can hold at the nominal pose, statically.
+"""The largest payload the actuators can hold at a pose, statically (by default
+the nominal pose, the operating point).
 
 At the operating point (pose and rates zero) the accelerations are affine in the
 coil currents (the coil forces are Lorentz forces, linear in current; paper 000
@@ -20,12 +21,15 @@ from sim_plant.dynamics import derivative
 from sim_plant.dynamics import N_FORCE_ROWS
 
 
-def holding_currents(plant, payload_kg):
-    """Coil currents (A, I1..ID) that hold the carrier at the nominal pose with this payload."""
+def holding_currents(plant, payload_kg, pose=None):
+    """Coil currents (A, I1..ID) that hold the carrier still at this pose (X theta Z
+    phi psi, m and rad from the operating point; None: the nominal pose) with this payload."""
     plant = copy.deepcopy(plant)
     plant["payload_mass"] = payload_kg
     p = parameter_vector(plant, derive(plant))
     x = np.zeros(L.N_STATE)
+    if pose is not None:
+        x[:5] = pose
     amp, q, f = np.zeros(L.N_COIL), np.zeros((N_FORCE_ROWS, 5)), np.zeros(L.N_STATE)
 
     def accel(currents):
@@ -37,35 +41,38 @@ def holding_currents(plant, payload_kg):
     return np.linalg.solve(a, -a0)
 
 
-def static_payload_limit(plant, current_limit, hi_kg=20.0, tol_kg=1e-4):
+def static_payload_limit(plant, current_limit, hi_kg=20.0, tol_kg=1e-4, pose=None):
     """(payload kg, the coil that limits it, the currents there): the largest payload
-    whose holding currents are all within current_limit (A per coil)."""
+    whose holding currents at the pose (None: nominal) are all within current_limit
+    (A per coil)."""
     limit = np.asarray(current_limit, dtype=float)
 
+    def hold(m):
+        return holding_currents(plant, m, pose)
+
     def fits(m):
-        return bool(np.all(np.abs(holding_currents(plant, m)) <= limit))
+        return bool(np.all(np.abs(hold(m)) <= limit))
     if not fits(0.0):
-        return 0.0, _limiting(holding_currents(plant, 0.0), limit), holding_currents(plant, 0.0)
+        return 0.0, _limiting(hold(0.0), limit), hold(0.0)
     lo, hi = 0.0, hi_kg
     if fits(hi):
-        return hi, None, holding_currents(plant, hi)
+        return hi, None, hold(hi)
     while hi - lo > tol_kg:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if fits(mid) else (lo, mid)
-    currents = holding_currents(plant, lo)
-    return lo, _limiting(holding_currents(plant, hi), limit), currents
+    return lo, _limiting(hold(hi), limit), hold(lo)
 
 
-def payload_capacity(plant, current_limit):
+def payload_capacity(plant, current_limit, pose=None):
     """(payload kg, coil): static_payload_limit in closed form.  The payload is a
-    point mass at the centre, so it adds weight and no moment: the holding
-    currents are affine in it, i(m) = i(0) + m (i(1 kg) - i(0)), and each coil's
-    limit is where |i_k(m)| reaches current_limit[k].  Two solves instead of a
-    bisection (a campaign report asks it of every run; tests/test_campaign.py
+    point mass at the centre, so it adds weight and no moment: at a fixed pose the
+    holding currents are affine in it, i(m) = i(0) + m (i(1 kg) - i(0)), and each
+    coil's limit is where |i_k(m)| reaches current_limit[k].  Two solves instead
+    of a bisection (a campaign report asks it of every run; tests/test_campaign.py
     checks it against the bisection)."""
     limit = np.asarray(current_limit, dtype=float)
-    i0 = holding_currents(plant, 0.0)
-    di = holding_currents(plant, 1.0) - i0
+    i0 = holding_currents(plant, 0.0, pose)
+    di = holding_currents(plant, 1.0, pose) - i0
     if np.any(np.abs(i0) > limit):
         return 0.0, _limiting(i0, limit)
     best, coil = math.inf, None

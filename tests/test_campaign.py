@@ -328,6 +328,25 @@ def test_the_static_payload_limit_is_where_a_coil_reaches_its_current_limit(conf
     assert not np.all(np.abs(holding_currents(config["plant"], kg * 1.01)) <= limit)
 
 
+def test_from_the_table2_offsets_less_is_held_than_at_the_operating_point():
+    """At paper 000's Table II initial pose the magnets' gaps are larger and IA's
+    2.7 A holds less: 0.4 kg (90 % of the operating point's limit) needs more
+    than IA can give there, which is why that payload falls from those offsets."""
+    import numpy as np
+    from maglevd.config.loader import load
+    from sim_plant.static_load import holding_currents, payload_capacity, static_payload_limit
+    c = load(f"{REPO}/configs/table2.yaml")
+    plant, limit = c["plant"], c["controller"]["current_loop"]["current_limit"]
+    pose = [plant["initial"][n] for n in ("X", "theta", "Z", "phi", "psi")]
+    nominal, _, _ = static_payload_limit(plant, limit)
+    there, coil, currents = static_payload_limit(plant, limit, pose=pose)
+    assert coil == "IA" and abs(currents[2]) == pytest.approx(limit[2], rel=1e-3)
+    assert 0.3 < there < 0.9 * nominal
+    assert payload_capacity(plant, limit, pose=pose)[0] == pytest.approx(there, abs=2e-4)
+    assert abs(holding_currents(plant, 0.9 * nominal, pose)[2]) > limit[2]
+    assert np.all(np.abs(holding_currents(plant, 0.9 * nominal)) < limit)
+
+
 def test_the_closed_form_capacity_is_the_bisection_and_warm_coils_lower_it(config):
     """payload_capacity (two solves: the holding currents are affine in a centred
     payload) gives the bisection's limit; coils 25 % more resistive let the clamp

@@ -229,6 +229,10 @@ def format_text(rep):
         s = rep["static_payload_limit"]
         lines.append(f"static payload limit of the actuators: {s['kg']:.3f} kg ({s['coil']} at its "
                      f"{s['current_limit_A']:g} A limit; sim_plant.static_load)")
+        if "initial_pose_kg" in s:
+            lines.append(f"  at the base's initial pose (plant.initial): {s['initial_pose_kg']:.3f} kg "
+                         f"({s['initial_pose_coil']}); a heavier payload cannot be held there and falls "
+                         "until the gaps close")
     for p in rep.get("payload_held", []):
         where = ", ".join(f"{k}={v}" for k, v in p["group"].items()) or "all runs"
         kg = p["largest_payload_kg"]

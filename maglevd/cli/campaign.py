@@ -165,12 +165,18 @@ def _capacity_shares(camp):
 
 
 def _static_limit(camp):
-    """The actuators' static payload limit for the campaign's base plant."""
-    from hal.stage_names import COIL_NAMES
+    """The actuators' static payload limit for the campaign's base plant, at the
+    operating point and (when the base starts elsewhere) at its initial pose."""
+    from hal.stage_names import COIL_NAMES, DOF_NAMES
     from sim_plant.static_load import static_payload_limit
     limit = camp.base["controller"]["current_loop"]["current_limit"]
-    kg, coil, _ = static_payload_limit(camp.base["plant"], limit)
-    return {"kg": kg, "coil": coil, "current_limit_A": limit[COIL_NAMES.index(coil)] if coil else None}
+    plant = camp.base["plant"]
+    kg, coil, _ = static_payload_limit(plant, limit)
+    out = {"kg": kg, "coil": coil, "current_limit_A": limit[COIL_NAMES.index(coil)] if coil else None}
+    pose = [plant["initial"][name] for name in DOF_NAMES]
+    if any(pose):
+        out["initial_pose_kg"], out["initial_pose_coil"], _ = static_payload_limit(plant, limit, pose=pose)
+    return out
 
 
 def cmd_rerun(args):
