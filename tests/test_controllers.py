@@ -118,7 +118,7 @@ def test_adaptive_laws_make_the_lyapunov_function_non_increasing():
     for k in range(60000):                                  # 60 ms, semi-implicit Euler
         if k % 100 == 0:
             values.append(_lyapunov(pose, vel, est, law, gamma))
-        adaptive_law(pose, vel, np.zeros(5), law, gamma, est0, est, dt, s, u, (0.0,) * 5)
+        adaptive_law(pose, vel, np.zeros(5), law, gamma, est0, est, dt, s, u, (0.0,) * 5, 1.0)
         vel = vel + dt * _linear_model_accel(pose, u)
         pose = pose + dt * vel
     values = np.array(values)
@@ -152,11 +152,43 @@ def test_a_dof_the_coils_could_not_deliver_does_not_adapt_further_that_way(compi
         law[LAW_HOLD_SATURATED] = hold
         est, s, u = est0.copy(), np.zeros(5), np.zeros(5)
         for _ in range(100):
-            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0, 0.0, excess_z, 0.0, 0.0))
+            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0, 0.0, excess_z, 0.0, 0.0), 1.0)
         assert s[2] > 0.0
         assert np.any(est[z_estimates] != est0[z_estimates]) == z_moves, (hold, excess_z)
         assert est[EST_V + 2] != est0[EST_V + 2] and est[2] != est0[2]   # psi's v and X's v adapt
         assert u[2] != 0.0
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_adaptive_laws_x_mass_follows_the_load_the_observer_learnt(compiled):
+    """mass_from_load: an acceleration bias d on Z is a payload of -d/g times the
+    nominal mass, so X's b_hat zeta term is scaled by 1 - d/g (clamped to 0.5..2);
+    off, or without the observer, by 1."""
+    from maglevd.controllers.adaptive_law import LAW_LAM
+    ratio = adaptive.mass_ratio if compiled else adaptive.mass_ratio.py_func
+    law_fn = adaptive_law if compiled else adaptive_law.py_func
+    config = defaults()
+    config["controller"]["type"] = "adaptive"
+    gains, state = make_arrays(config, adaptive)
+    assert gains[adaptive.G_MASS_FROM_LOAD] == pytest.approx(1 / 9.81)
+    for bias, expected in ((0.0, 1.0), (-0.3 * 9.81, 1.3), (20.0, 0.5), (-30.0, 2.0)):
+        state[adaptive.S_BIAS_Z] = bias
+        assert ratio(gains, state) == pytest.approx(expected)
+    for off in (["controller.adaptive.mass_from_load=false"], ["controller.rates=filter"]):
+        g_off, s_off = make_arrays(load(TABLE2, ["controller.type=adaptive"] + off), adaptive)
+        s_off[adaptive.S_BIAS_Z] = -3.0
+        assert ratio(g_off, s_off) == 1.0
+    # the law: u1 = -(b_hat r zeta + a_hat X + v_hat), so r = 2 moves u1 by -b_hat zeta
+    law = gains[adaptive.GAINS.slice("law")].copy()
+    gamma, est0 = gains[adaptive.GAINS.slice("gamma")].copy(), gains[adaptive.GAINS.slice("initial")].copy()
+    pose, vel = np.array([1e-4, 1e-3, 2e-4, 1e-3, -1e-3]), np.array([0.01, 0.0, -0.01, 0.0, 0.02])
+    u = {}
+    for r in (1.0, 2.0):
+        est, s, u[r] = est0.copy(), np.zeros(5), np.zeros(5)
+        law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u[r], (0.0,) * 5, r)
+    lam = law[LAW_LAM]
+    assert u[2.0][0] - u[1.0][0] == pytest.approx(-est0[1] * (lam * lam * pose[0] + 2 * lam * vel[0]))
+    assert np.array_equal(u[2.0][1:], u[1.0][1:])                 # theta and the vertical DOFs unchanged
 
 
 @pytest.mark.parametrize("sigma", [0.0, 2.0])

@@ -51,3 +51,19 @@ def test_the_load_feedforward_lowers_the_dip_of_a_payload_put_on():
     (peak_ff, ms_ff), (peak, ms) = _payload_put_on("true"), _payload_put_on("false")
     assert peak_ff < 0.95 * peak, (peak_ff, peak)
     assert ms_ff < 60.0 and ms < 60.0, (ms_ff, ms)
+
+
+def test_with_250_g_the_adaptive_laws_x_overshoots_no_more_than_half_again_its_empty_figure():
+    """From the Table II offsets: X's b_hat scaled by the mass the Z load implies
+    (controller.adaptive.mass_from_load) keeps X's overshoot with 250 g within 1.5x
+    the empty one; the paper's law, adapting b_hat on the X error alone, does not."""
+    from maglevd.campaign.run_one import metrics_row
+    over = {}
+    for payload, mass_from_load in ((0.0, "true"), (0.25, "true"), (0.25, "false")):
+        config = load(f"{REPO}/configs/table2.yaml", ["controller.type=adaptive", f"plant.payload_mass={payload}",
+                                                      f"controller.adaptive.mass_from_load={mass_from_load}"])
+        rows, loop = run_rows(config, 8000)
+        m = metrics_row(rows, loop, config)
+        assert m["fault"] == "none"
+        over[(payload, mass_from_load)] = m["overshoot.X"]
+    assert over[(0.25, "true")] <= 1.5 * over[(0.0, "true")] < over[(0.25, "false")]

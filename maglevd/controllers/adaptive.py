@@ -10,12 +10,17 @@ from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
-GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1)])
+GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1),
+                             ("mass_from_load", 1)])
 # the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
 # (d_ab: the D_A then the D_B diagonal; one message carries at most 15 fields)
 STATE = COMMON_STATE.extend([("lateral", 6), ("d_ab", 6), ("v_hat", 3), ("d_c", 12), ("s", 5)])
 G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the law sees the observer's pose (rate_observer)
+G_MASS_FROM_LOAD = GAINS.offset("mass_from_load")  # 1/g (s^2/m): X's mass from the Z load bias; 0 = off
+S_BIAS_Z = S_OBS + 3 * 2 + 2                      # the observer's acceleration bias on Z: (y, y', d) per DOF
+MASS_RATIO_RANGE = (0.5, 2.0)
+NOMINAL_GRAVITY = 9.81                            # m/s^2, the design model's (paper 000 Table I's g)
 S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
 G_DT = COMMON_GAINS.offset("dt")
 
@@ -30,6 +35,18 @@ def _excess(state, d):
 
 
 @kernel_jit
+def mass_ratio(gains, state):
+    """The carrier's mass over the nominal one, from the static load the observer's
+    Z bias has learnt: held still, a payload m on the nominal model's mass m0 is an
+    acceleration bias d = -m g / m0, so (m0 + m) / m0 = 1 - d / g (clamped to
+    MASS_RATIO_RANGE).  The vertical loops learn a payload within some 20 ms
+    (observer.bias_hz); the lateral law's own b_hat, adapting on the X error, far
+    slower.  1 when off or without the observer (d stays 0)."""
+    r = 1.0 - gains[G_MASS_FROM_LOAD] * state[S_BIAS_Z]
+    return min(MASS_RATIO_RANGE[1], max(MASS_RATIO_RANGE[0], r))
+
+
+@kernel_jit
 def step(t, pose, coil_currents, gains, state, amp_volts):
     excess = (_excess(state, 0), _excess(state, 1), _excess(state, 2), _excess(state, 3), _excess(state, 4))
     begin(t, pose, coil_currents, gains, state)
@@ -37,7 +54,8 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
         pose = state[S_OBS:S_OBS + 15:3]           # the observer's pose: y of (y, y', d) per DOF
     adaptive_law(pose, state[S_VEL:S_VEL + 5], state[S_REF:S_REF + 5], gains[G_LAW:G_LAW + N_LAW],
                  gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
-                 state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5], excess)
+                 state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5], excess,
+                 mass_ratio(gains, state))
     load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
 
@@ -76,6 +94,7 @@ def fill_gains(config, gains):
     law[18] = 1.0 if a["hold_when_saturated"] else 0.0
     c = config["controller"]
     gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and a["estimated_pose"] else 0.0
+    gains[G_MASS_FROM_LOAD] = 1.0 / NOMINAL_GRAVITY if a["mass_from_load"] and c["rates"] == "observer" else 0.0
     gamma = gains[GAINS.slice("gamma")]
     initial = gains[GAINS.slice("initial")]
     for k, name in enumerate(ESTIMATE_NAMES):

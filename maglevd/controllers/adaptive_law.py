@@ -67,11 +67,13 @@ def _adapt(est, k, rate, gamma, est0, sigma, dt, active):
 
 
 @kernel_jit
-def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, excess):
+def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, excess, mass_ratio):
     """Modal commands u[0:5] from the pose, its rates and the reference; updates
     the estimates est (27) in place; the sliding variables go to s_out (5).
     excess: 5 floats, the last sample's command minus what the coils delivered
-    (allocation.modal_component; used with LAW_HOLD_SATURATED)."""
+    (allocation.modal_component; used with LAW_HOLD_SATURATED).  mass_ratio: the
+    carrier's mass over the nominal one as known from elsewhere (1: the law's own
+    b_hat alone), multiplying X's b_hat zeta term (b_hat11 is mass / force constant)."""
     sigma = law[LAW_SIGMA]
     hold = law[LAW_HOLD_SATURATED] != 0.0
     # ---- lateral: X and theta, eq. 3.9 and 3.17
@@ -83,7 +85,8 @@ def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, excess):
         s = e_dot + lam * e
         s_out[d] = s
         k = EST_LATERAL + 3 * d
-        u[d] = -(est[k + 1] * zeta + est[k] * pose[d] + est[k + 2])
+        b = est[k + 1] * mass_ratio if d == 0 else est[k + 1]
+        u[d] = -(b * zeta + est[k] * pose[d] + est[k + 2])
         active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and s * excess[d] < 0.0)
         _adapt(est, k, pose[d] * s, gamma, est0, sigma, dt, active)
         _adapt(est, k + 1, s * zeta, gamma, est0, sigma, dt, active)

@@ -157,6 +157,11 @@ SECTIONS = {
                                          "command further that way: the anti-windup of the estimates "
                                          "(adaptive_law.py).  From the Table II offsets with 0.35 kg it takes psi's "
                                          "settling from 0.19 to 0.07 s; false: the paper's law", absent=False),
+            "mass_from_load": Param(True, "bool", "", "X's b_hat (the carrier's mass) scaled by the mass the "
+                                    "static load on Z implies, 1 - d_hat_Z / g from the observer's bias (with "
+                                    "controller.rates: observer; adaptive.mass_ratio).  From the Table II offsets "
+                                    "with 250 g it takes X's overshoot from 0.013 to 0.004 mm (empty: 0.003); "
+                                    "false: the paper's law", absent=False),
             "estimated_pose": Param(False, "bool", "", "the law works on the observer's pose (its errors and its "
                                     "model terms) instead of the measured one, with controller.rates: observer.  "
                                     "Less noise, more lag: what configs/adaptive_fast.yaml needs"),
