@@ -7,12 +7,12 @@
 # with the measured pose IA sat at the clamp (3.9 V rms).  The Z load estimate
 # adapts 10x slower than the default's (gamma v3 3e4): at 3e5 this fast Z loop took
 # 0.11 s to settle 250 g from the Table II offsets and dropped 0.4 kg (sensor_range).
-# X and theta have a soft start too (80 mm/s, 0.5 rad/s, with the deceleration): a step
-# from the Table II offsets overshot 0.11 mm and 1.1 mrad (paper 000: 0.10, 0.33); the
-# ramp overshoots 0.000 mm and 0.008 mrad and settles as fast (0.012 and 0.017 s, true
-# pose, scripts/reproduce_papers.py).  The default designs keep their step: there the
-# X ramp gained nothing with a payload and cost Monte Carlo yield (99.4 -> 99.0 %;
-# 91 -> 87 % with the earlier, shorter deceleration).  An excitation is
+# X and theta have a soft start too (30 mm/s, 0.5 rad/s, with the deceleration): a step
+# from the Table II offsets overshot 0.11 mm and 1.1 mrad (paper 000: 0.10, 0.33).  At
+# 80 mm/s X overshot 0.001 mm empty but 0.034 mm with 250 g; at 30 mm/s 0.001 and
+# 0.004 mm, X settling in 0.025 s instead of 0.012 s (scripts/reproduce_papers.py).  The
+# default adaptive design keeps its step: there the X ramp cost Monte Carlo yield (its
+# X disturbance estimate lags a ramp; README, Headroom).  An excitation is
 # never ramped, so the measured bandwidth is the same.  scripts/reproduce_papers.py
 # prints all of it.
 #   maglevd sim --config configs/adaptive_fast.yaml --duration 1 --out fast.mcap
@@ -20,7 +20,7 @@ loop:
   rate_hz: 20000
 controller:
   type: adaptive
-  reference_rate: {X: 0.08, theta: 0.5}
+  reference_rate: {X: 0.03, theta: 0.5}
   rates: observer
   observer:
     bandwidth_hz: [100, 100, 100, 100, 100]

@@ -2,13 +2,15 @@
 # Gains: python scripts/design_gains.py --f-pid 90 --zeta 0.7 (pole placement on the linearised stage);
 # the error and the rates both from the observer (controller.observer.pose: estimated) at 100 Hz, which is
 # what keeps the noise down: see README, "Quiet at rest".  X and theta have a soft start
-# (80 mm/s, 0.5 rad/s): a step from the Table II offsets overshot 0.11 mm and 0.76 mrad
-# (paper 000: 0.10, 0.33), the ramp 0.023 mm and 0.15 mrad (true pose), settling as fast.
+# (30 mm/s, 0.5 rad/s): a step from the Table II offsets overshot 0.11 mm and 0.76 mrad
+# (paper 000: 0.10, 0.33).  At 80 mm/s X overshot 0.002 mm empty but 0.054 mm with 250 g
+# (the lateral coils at their limit, a heavier carrier); at 30 mm/s, the kinematic PID's
+# own X rate, 0.001 and 0.007 mm, X settling in 0.025 s instead of 0.011 s.
 loop:
   rate_hz: 20000
 controller:
   type: pid
-  reference_rate: {X: 0.08, theta: 0.5}
+  reference_rate: {X: 0.03, theta: 0.5}
   partition: kinematic
   rates: observer
   observer:
