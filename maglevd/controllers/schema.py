@@ -115,10 +115,13 @@ SECTIONS = {
                 "ki": Param(PID_KI, "floats", "A/(m s)", "", length=5, min=0.0),
                 "kd": Param(PID_KD, "floats", "A s/m", "", length=5, min=0.0),
                 "z_max": Param([1.0, 1.0, 8.0, 4.0, 4.0], "floats", "A", "integrator limits", length=5, min=0.0),
-                "integration_band": Param([1e-4, 5e-4, 0.0, 3e-4, 0.0], "floats", "m, rad", "integral separation: "
+                "integration_band": Param([1e-4, 5e-4, 0.0, 3e-4, 5e-5], "floats", "m, rad", "integral separation: "
                                           "the integrator runs only while |error| is within this (0 = always); "
                                           "from the Table II offsets it takes theta's overshoot from 0.59 to "
-                                          "0.07 mrad, phi's from 0.20 to 0.07.  Z and psi keep theirs",
+                                          "0.07 mrad, phi's from 0.20 to 0.07, psi's from 0.091 to 0.009 (true "
+                                          "pose; 50 urad is 8x psi's noise at rest, and the load feedforward "
+                                          "carries a static moment, so the integrator still engages).  Z keeps "
+                                          "its: it carries the payload",
                                           length=5, min=0.0),
                 "hold_while_moving": Param([1.0, 0.0, 0.0, 1.0, 0.0], "floats", "", "per DOF, 1: no "
                                            "integration while its reference ramps (controllers/reference.py): "
