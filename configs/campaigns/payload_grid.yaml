@@ -14,4 +14,6 @@ spec:
   - fault == none
   - steady_mean.Z >= -2.0e-5         # held at its reference, not resting on the vertical stop (1 mm)
   - steady_mean.Z <= 2.0e-5
+  - settling_5pct_s.Z <= 0.3         # and there: settled, not sagging with IA at its limit (a NaN fails)
+  - settling_5pct_s.psi <= 0.3
   - settling_5pct_s.X <= 0.1
