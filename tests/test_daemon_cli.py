@@ -105,8 +105,11 @@ def test_start_status_telemetry_gains_stop(daemon_env):
     assert f'"sample": {applied}' in gain_event["detail"]
     ctrl = read_log(env["log"], "/maglev/controller/pid_kinematic")
     refs = np.array([m.ref[0] for m in ctrl])
-    first = int(np.argmax(refs > 0))
-    assert refs[first] == pytest.approx(3e-5) and np.all(refs[:first] == 0.0)
+    # the kinematic PID ramps X (its own controller.reference_rate.X, 30 mm/s): in from the
+    # pose it starts at (the soft start), then, from the applied sample, 30 um in about 1.4 ms
+    first = int(np.flatnonzero(refs == 0.0)[-1]) + 1
+    assert 0.0 < refs[first] < 3e-5 and refs[-1] == pytest.approx(3e-5)
+    assert np.all(np.diff(refs[first - 1:]) >= 0.0)
     # the reference changed exactly at the applied sample
     assert int(round((ctrl[first].t - ctrl[0].t) * RATE)) == pytest.approx(applied, abs=2)
     assert summary(env["log"]).statistics.channel_message_counts     # summary and footer are there
