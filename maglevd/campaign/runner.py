@@ -9,6 +9,8 @@ batches shrink towards the end, so the workers finish together; tasks of
 a lost worker are retried (`retries`).  The loop's kernels release the GIL, so a
 running task never starves the worker's heartbeat.
 """
+import itertools
+import math
 import os
 import pickle
 import socket
@@ -38,6 +40,7 @@ CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admi
 # 2.82 s at 50 a task and 2.84 s at 25)
 MAX_BATCH = 64
 MIN_BATCH = 4
+TASKS_AHEAD = 2            # tasks submitted per worker thread at a time: one running, one waiting
 
 
 class WarmUp(WorkerPlugin):
@@ -126,6 +129,22 @@ def guided_batches(runs, n_workers):
     return out
 
 
+class _Slots:
+    """How many tasks to keep submitted: TASKS_AHEAD per worker thread of the
+    cluster, looked up again every second (an autoscaling cluster's workers come
+    and go; the lookup is a round trip to the scheduler)."""
+
+    def __init__(self, client):
+        self.client, self.threads, self.at = client, 1, -math.inf
+        self.target()
+
+    def target(self):
+        if time.monotonic() - self.at >= 1.0:
+            self.threads = max(1, sum(self.client.nthreads().values()))
+            self.at = time.monotonic()
+        return TASKS_AHEAD * self.threads
+
+
 def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, resume=False, retries=2):
     """Submit every run not stored yet; store rows as batches finish.  on_rows(n_done,
     n_failed_or_invalid) after each; returns (done, failed, invalid) counts.
@@ -142,18 +161,31 @@ def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, re
     if log_dir:
         os.makedirs(log_dir, exist_ok=True)
     client.register_plugin(WarmUp(warm_configs(valid)))
+    slots = _Slots(client)
     if batch_size is None:
-        batches = guided_batches(valid, len(client.nthreads()))
+        batches = guided_batches(valid, slots.threads)
     else:
         batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
-    futures = [client.submit(run_packed_batch, packed([(r.run_id, r.seed, r.params, r.config) for r in b]),
-                             camp.duration_s, log_dir, keep, camp.limits, retries=retries, pure=False) for b in batches]
+    batches = iter(batches)
+
+    def submit(batch):
+        return client.submit(run_packed_batch, packed([(r.run_id, r.seed, r.params, r.config) for r in batch]),
+                             camp.duration_s, log_dir, keep, camp.limits, retries=retries, pure=False)
+    # a few tasks ahead per worker thread, the next submitted as one finishes: the
+    # scheduler then places each on the worker that has the fewest, and no worker is left
+    # holding a queue of tasks while the other has run out (all submitted at once, one
+    # worker finished 70-200 ms before the other)
+    futures = [submit(b) for b in itertools.islice(batches, slots.target())]
+    running = as_completed(futures)
     n_done, n_failed = len(done_ids) + len(invalid), len(invalid)
     if on_rows:
         on_rows(n_done, n_failed)
     pending, flushed_at = [], time.monotonic()
     try:
-        for fut in as_completed(futures):
+        for fut in running:
+            for batch in itertools.islice(batches, max(0, slots.target() - running.count())):
+                futures.append(submit(batch))
+                running.add(futures[-1])
             rows = fut.result()
             for row in rows:
                 row.update(tags[row["run_id"]])
