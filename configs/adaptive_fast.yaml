@@ -20,7 +20,7 @@ loop:
   rate_hz: 20000
 controller:
   type: adaptive
-  reference_rate: {X: 0.03, theta: 0.5}
+  reference_rate: {X: 0.03, theta: 0.5, psi: 0.15}   # psi: at the default law's 0.18 rad/s, 250 g overshot 0.27 mrad
   rates: observer
   observer:
     bandwidth_hz: [100, 100, 100, 100, 100]

@@ -20,6 +20,12 @@ G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the law sees the observer'
 G_MASS_FROM_LOAD = GAINS.offset("mass_from_load")  # 1/g (s^2/m): X's mass from the Z load bias; 0 = off
 S_BIAS_Z = S_OBS + 3 * 2 + 2                      # the observer's acceleration bias on Z: (y, y', d) per DOF
 MASS_RATIO_RANGE = (0.5, 2.0)
+# this law's psi soft start where controller.reference_rate.psi is null: faster than the
+# others' 0.15 rad/s, which with its psi disturbance estimate at gamma v5 60 (was 120)
+# takes psi's overshoot from the Table II offsets from 0.033 to 0.019 mrad (true pose) and
+# its settling from 0.045 to 0.043 s; at 0.15 rad/s and v5 60 psi settled too late in 7 %
+# of the Monte Carlo (README, Headroom)
+REFERENCE_RATE = {"psi": 0.18}
 NOMINAL_GRAVITY = 9.81                            # m/s^2, the design model's (paper 000 Table I's g)
 S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
 G_DT = COMMON_GAINS.offset("dt")

@@ -30,6 +30,10 @@ import math
 
 from hal.kernel_jit import kernel_jit
 
+# controller.reference_rate where the config leaves it null and the controller module
+# has no REFERENCE_RATE of its own (registry.reference_rates)
+RATE_WHERE_NULL = {"X": 0.0, "psi": 0.15}
+
 EXC_DOF, EXC_KIND, EXC_AMP, EXC_F0, EXC_F1, EXC_START, EXC_DURATION = range(7)
 M_START, M_GOAL, M_ELAPSED = 0, 5, 10          # the move under way (COMMON_STATE's ref_move)
 N_MOVE = 11

@@ -24,15 +24,16 @@ from maglevd.controllers.table import choices
 ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 and v3 on the Monte Carlo (README)
     "a11": 1e3, "b11": 1e-4, "v1": 10.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
     "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
-    "v3": 3e5, "v4": 60.0, "v5": 120.0,
+    "v3": 3e5, "v4": 60.0, "v5": 60.0,
     "a31": 0.0, "a32": 0.0, "a41": 100.0, "a42": 0.0, "a43": 0.0, "a45": 0.0, "a46": 0.0, "a47": 0.0,
     "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
 }
 
 # the soft start's rates: a payload up to 90 % of the static limit is held from the
-# Table II offsets (README, "Headroom"); theta keeps its step; X's (None) is the
-# controller's own (its module's REFERENCE_RATE; registry.reference_rates)
-REFERENCE_RATE = {"X": None, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
+# Table II offsets (README, "Headroom"); theta keeps its step; X's and psi's (None) are
+# the controller's own (its module's REFERENCE_RATE, else reference.RATE_WHERE_NULL;
+# registry.reference_rates)
+REFERENCE_RATE = {"X": None, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": None}
 
 SECTIONS = {
     "controller": {
@@ -88,8 +89,9 @@ SECTIONS = {
         "reference_rate": {name: Param(REFERENCE_RATE[name], "float", dof_unit(name) + "/s", "the reference "
                                        "follows a change of controller.reference at most this fast, and on a DOF "
                                        "with a rate starts from the measured pose (a soft start); 0 = a step; "
-                                       "null = the controller's own (pid kinematic: X at 0.03 m/s, its X "
-                                       "integrator held while the reference moves; the others a step)",
+                                       "null = the controller's own (X: the kinematic PID 0.03 m/s, its X "
+                                       "integrator held while the reference moves, the others a step; psi: "
+                                       "the adaptive law 0.18 rad/s, the others 0.15)",
                                        min=0.0, nullable=True)
                            for name in DOF_NAMES},
         "reference_coordinated": Param(False, "bool", "", "a move's ramps all end together, in the slowest "
