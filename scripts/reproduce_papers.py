@@ -146,7 +146,7 @@ def payloads(workdir, duration):
     limit = config["controller"]["current_loop"]["current_limit"]
     plant = config["plant"]
     kg, coil, _ = static_payload_limit(plant, limit)
-    kg0, coil0, currents = static_payload_limit(plant, limit, pose=[plant["initial"][n] for n in DOFS])
+    kg0, coil0, _ = static_payload_limit(plant, limit, pose=[plant["initial"][n] for n in DOFS])
     print()
     print(f"Payload from the Table II offsets.  Static limit of the actuators (sim_plant.static_load): {kg:.3f} kg at "
           f"the operating point ({coil} at its limit), 90 % = {0.9 * kg:.3f} kg; {kg0:.3f} kg at the Table II initial "

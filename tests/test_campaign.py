@@ -112,17 +112,17 @@ SMALL = {"grid": {"controller.type": ["pid", "adaptive"]},
 LIMITS = ["fault == none", "settling_5pct_s.X <= 0.04", "resolution_rms.X <= 5.0e-6"]
 
 
-@pytest.mark.parametrize("n_runs, n_workers", [(400, 2), (7, 2), (1, 4), (1000, 8), (0, 2)])
-def test_guided_batches_cover_every_run_once_in_order_and_shrink(n_runs, n_workers):
+@pytest.mark.parametrize("n_runs, n_threads", [(400, 2), (7, 2), (1, 4), (1000, 8), (0, 2)])
+def test_guided_batches_cover_every_run_once_in_order_and_shrink(n_runs, n_threads):
     from maglevd.campaign.runner import MAX_BATCH, MIN_BATCH, guided_batches
     runs = list(range(n_runs))
-    batches = guided_batches(runs, n_workers)
+    batches = guided_batches(runs, n_threads)
     assert [r for b in batches for r in b] == runs
     sizes = [len(b) for b in batches]
     assert all(0 < s <= MAX_BATCH for s in sizes)
     assert sizes == sorted(sizes, reverse=True)                 # the short ones last
     assert all(s >= MIN_BATCH for s in sizes[:-1])               # only the very last may be a remainder
-    if n_runs >= 2 * n_workers * MAX_BATCH:                    # plenty left: full tasks first
+    if n_runs >= 2 * n_threads * MAX_BATCH:                    # plenty left: full tasks first
         assert sizes[0] == MAX_BATCH and sizes[-2] == MIN_BATCH
 
 

@@ -117,13 +117,13 @@ def open_client(scheduler=None, workers=None):
     return client, f"embedded LocalCluster, {n} worker process(es)"
 
 
-def guided_batches(runs, n_workers):
-    """Guided self-scheduling: each task a 1/(2 x workers) share of the runs still
-    unsubmitted (at most MAX_BATCH, at least MIN_BATCH).  Large tasks while there is
-    plenty left, small ones at the end, so the workers finish together."""
+def guided_batches(runs, n_threads):
+    """Guided self-scheduling: each task a 1/(2 x worker threads) share of the runs
+    still unsubmitted (at most MAX_BATCH, at least MIN_BATCH).  Large tasks while
+    there is plenty left, small ones at the end, so the workers finish together."""
     out, k = [], 0
     while k < len(runs):
-        b = min(MAX_BATCH, max(MIN_BATCH, -(-(len(runs) - k) // (2 * max(1, n_workers)))))
+        b = min(MAX_BATCH, max(MIN_BATCH, -(-(len(runs) - k) // (2 * max(1, n_threads)))))
         out.append(runs[k:k + b])
         k += b
     return out
@@ -148,7 +148,7 @@ class _Slots:
 def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, resume=False, retries=2):
     """Submit every run not stored yet; store rows as batches finish.  on_rows(n_done,
     n_failed_or_invalid) after each; returns (done, failed, invalid) counts.
-    batch_size None: guided_batches for the client's workers."""
+    batch_size None: guided_batches for the cluster's worker threads."""
     done_ids = store.done_ids() if resume else set()
     todo = [r for r in camp.runs if r.run_id not in done_ids]
     invalid = [r for r in todo if r.config is None]

@@ -19,6 +19,7 @@ from maglevd.controllers.default_gains import (
                                                PID_KP,
                                                POSE_NOISE,
 )
+from maglevd.controllers.reference import RATE_WHERE_NULL
 from maglevd.controllers.table import choices
 
 ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 and v3 on the Monte Carlo (README)
@@ -29,11 +30,8 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 a
     "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
 }
 
-# the soft start's rates: a payload up to 90 % of the static limit is held from the
-# Table II offsets (README, "Headroom"); theta keeps its step; X's and psi's (None) are
-# the controller's own (its module's REFERENCE_RATE, else reference.RATE_WHERE_NULL;
-# registry.reference_rates)
-REFERENCE_RATE = {"X": None, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": None}
+# the soft start's rates (controllers/reference.py); X's and psi's null: the controller's own
+REFERENCE_RATE = dict(RATE_WHERE_NULL, X=None, psi=None)
 
 SECTIONS = {
     "controller": {
