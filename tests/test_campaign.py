@@ -81,7 +81,7 @@ def test_a_random_sample_out_of_bounds_is_an_invalid_run_not_an_error(tmp_path):
     ({"grid": {"plant.no_such_key": [1, 2]}}, "plant.no_such_key"),
     ({"grid": {"plant.payload_mass": [0.1, -1.0]}}, "plant.payload_mass"),
     ({"random": {"n": 3, "keys": {"plant.coil_resistance": {"relative": 0.2}}}},
-     "plant.coil_resistance: relative needs a numeric nominal value, the base has None (derived from other keys"),
+     "plant.coil_resistance: relative needs a numeric nominal value, the base has None (null: derived from other keys"),
     ({"random": {"n": 3, "sampler": "halton", "keys": {"plant.magnet_br": {"relative": 0.2}}}},
      "design.random.sampler: one of ['lhs', 'sobol', 'monte_carlo', 'saltelli'], got 'halton'"),
     ({"random": {"n": 3, "keys": {"plant.magnet_br": {"triangular": 0.2}}}}, "unknown distribution 'triangular'"),
@@ -116,7 +116,8 @@ LIMITS = ["fault == none", "settling_5pct_s.X <= 0.04", "resolution_rms.X <= 5.0
 def test_guided_batches_cover_every_run_once_in_order_and_shrink(n_runs, n_threads):
     from maglevd.campaign.runner import MAX_BATCH, MIN_BATCH, guided_batches
     runs = list(range(n_runs))
-    batches = guided_batches(runs, n_threads)
+    batches = list(guided_batches(runs, n_threads))
+    assert [len(b) for b in guided_batches(runs, lambda: n_threads)] == [len(b) for b in batches]
     assert [r for b in batches for r in b] == runs
     sizes = [len(b) for b in batches]
     assert all(0 < s <= MAX_BATCH for s in sizes)

@@ -106,3 +106,48 @@ def test_an_excitation_is_not_a_move_the_held_integrator_runs():
                                                     "controller.excitation.start=0.0", "plant.sensor_noise=0.0"])
     rows, loop = run_rows(config, 2000)
     assert np.any(rows[:, loop.layout.ctrl][1000:, S_INTEGRATOR + 3] != 0.0)
+
+
+def test_a_null_rate_is_the_controllers_own_and_every_bank_slot_keeps_its_own():
+    """controller.reference_rate.X and .psi default to null: the kinematic PID ramps X
+    at 0.03 m/s, the adaptive law psi at 0.18 rad/s, the others take the common
+    rates; a number set in the config is every controller's."""
+    from maglevd.config.loader import apply_override, defaults
+    from maglevd.controllers import adaptive, bank, pid_kinematic, pid_naive
+    from maglevd.controllers.layout import COMMON_GAINS
+    from maglevd.controllers.registry import reference_rates
+    from maglevd.controllers.table import CONTROLLERS
+    config = defaults()
+    assert reference_rates(config, pid_kinematic) == [0.03, 0.0, 0.0225, 0.15, 0.15]
+    assert reference_rates(config, adaptive) == [0.0, 0.0, 0.0225, 0.15, 0.18]
+    assert reference_rates(config, pid_naive) == [0.0, 0.0, 0.0225, 0.15, 0.15]
+    gains, _ = bank.make_bank_arrays(config)
+    for module in (pid_kinematic, adaptive):
+        k = next(i for i, c in enumerate(CONTROLLERS) if c.module_name == module.__name__)
+        slot = gains[bank.G_BOUNDS[k]:bank.G_BOUNDS[k + 1]]
+        assert list(slot[COMMON_GAINS.slice("ref_rate")]) == reference_rates(config, module)
+    apply_override(config, "controller.reference_rate.X", 0.08, "test")
+    apply_override(config, "controller.reference_rate.psi", 0.0, "test")
+    assert reference_rates(config, pid_kinematic)[0] == reference_rates(config, adaptive)[0] == 0.08
+    assert reference_rates(config, adaptive)[4] == 0.0
+
+
+def test_the_report_tells_a_ramp_by_the_rates_of_every_controller_that_ran():
+    """A daemon that switched from the adaptive law (X a step) to the PID (X at
+    0.03 m/s): the PID's X ramp is measured from its end, as the move it is."""
+    from maglevd.config.loader import defaults
+    from maglevd.controllers import adaptive, pid_kinematic
+    from maglevd.tools.report import transient_and_effort
+    config = defaults()
+    config["controller"]["type"] = "adaptive"
+    n, rate = 4000, 20000.0
+    t = np.arange(n) / rate
+    ref = np.zeros((n, 5))
+    ref[:, 0] = np.maximum(1e-4 - 0.03 * t, 0.0)             # X ramps in at the PID's rate
+    pose = ref.copy()
+    zeros = np.zeros((n, 5))
+    steady = slice(3 * n // 4, n)
+    alone = transient_and_effort(t, pose, ref, zeros, zeros, config, rate, steady, None, [adaptive])
+    both = transient_and_effort(t, pose, ref, zeros, zeros, config, rate, steady, None, [adaptive, pid_kinematic])
+    assert alone["dof"]["X"]["initial_error"] == 0.0                     # the ramp read as the setpoint itself
+    assert both["dof"]["X"]["initial_error"] == pytest.approx(1e-4)      # the move, from where it started

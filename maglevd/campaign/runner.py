@@ -60,6 +60,11 @@ class WarmUp(WorkerPlugin):
         gc.collect()
         gc.freeze()
 
+    def teardown(self, worker):
+        """Replaced by the next campaign's (or removed): what was frozen is collectable again."""
+        import gc
+        gc.unfreeze()
+
 
 def run_batch(batch, duration_s, log_dir, keep, limits):
     """Run (run_id, seed, params, config) tuples; returns their rows.  keep: 'all',
@@ -119,14 +124,16 @@ def open_client(scheduler=None, workers=None):
 
 def guided_batches(runs, n_threads):
     """Guided self-scheduling: each task a 1/(2 x worker threads) share of the runs
-    still unsubmitted (at most MAX_BATCH, at least MIN_BATCH).  Large tasks while
-    there is plenty left, small ones at the end, so the workers finish together."""
-    out, k = [], 0
+    still unsubmitted (at most MAX_BATCH, at least MIN_BATCH but for the remainder
+    at the end).  Large tasks while there is plenty left, small ones at the end,
+    so the workers finish together.  n_threads: a number, or a callable giving the
+    cluster's threads at each batch (a cluster that is still growing)."""
+    threads = n_threads if callable(n_threads) else (lambda: n_threads)
+    k = 0
     while k < len(runs):
-        b = min(MAX_BATCH, max(MIN_BATCH, -(-(len(runs) - k) // (2 * max(1, n_threads)))))
-        out.append(runs[k:k + b])
+        b = min(MAX_BATCH, max(MIN_BATCH, -(-(len(runs) - k) // (2 * max(1, threads())))))
+        yield runs[k:k + b]
         k += b
-    return out
 
 
 class _Slots:
@@ -140,9 +147,17 @@ class _Slots:
 
     def target(self):
         if time.monotonic() - self.at >= 1.0:
-            self.threads = max(1, sum(self.client.nthreads().values()))
             self.at = time.monotonic()
+            try:
+                self.threads = max(1, sum(self.client.nthreads().values()))
+            except (OSError, TimeoutError):          # the scheduler briefly unreachable: keep the last count
+                pass
         return TASKS_AHEAD * self.threads
+
+    def current(self):
+        """The worker threads as last looked up (at most a second old)."""
+        self.target()
+        return self.threads
 
 
 def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, resume=False, retries=2):
@@ -163,10 +178,9 @@ def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, re
     client.register_plugin(WarmUp(warm_configs(valid)))
     slots = _Slots(client)
     if batch_size is None:
-        batches = guided_batches(valid, slots.threads)
+        batches = guided_batches(valid, slots.current)
     else:
-        batches = [valid[i:i + batch_size] for i in range(0, len(valid), batch_size)]
-    batches = iter(batches)
+        batches = iter([valid[i:i + batch_size] for i in range(0, len(valid), batch_size)])
 
     def submit(batch):
         return client.submit(run_packed_batch, packed([(r.run_id, r.seed, r.params, r.config) for r in batch]),

@@ -121,7 +121,8 @@ def _distribution(key, dist, nominal):
     if kind in ("relative", "delta"):
         if not isinstance(nominal, (int, float)) or isinstance(nominal, bool):
             raise ConfigError(f"design: {key}: {kind} needs a numeric nominal value, the base has {nominal!r}"
-                              + (" (derived from other keys: vary those)" if nominal is None else ""))
+                              + (" (null: derived from other keys, or the controller's own; vary those, "
+                                 "or set the key in the base)" if nominal is None else ""))
         if not isinstance(arg, (int, float)) or arg <= 0:
             raise ConfigError(f"design: {key}: {kind} must be a positive number, got {arg!r}")
         half = abs(nominal) * arg if kind == "relative" else arg

@@ -30,12 +30,6 @@ import math
 
 from hal.kernel_jit import kernel_jit
 
-# the reference's rates (m/s, rad/s; 0: a step) where controller.reference_rate is null
-# and the controller module has no REFERENCE_RATE of its own (registry.reference_rates);
-# the schema's defaults for theta, Z and phi (X and psi default to null: per controller).
-# A payload up to 90 % of the static limit is held from the Table II offsets (README, Headroom)
-RATE_WHERE_NULL = {"X": 0.0, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
-
 EXC_DOF, EXC_KIND, EXC_AMP, EXC_F0, EXC_F1, EXC_START, EXC_DURATION = range(7)
 M_START, M_GOAL, M_ELAPSED = 0, 5, 10          # the move under way (COMMON_STATE's ref_move)
 N_MOVE = 11

@@ -6,7 +6,7 @@ import numpy as np
 
 from hal.stage_names import DOF_NAMES
 from maglevd.controllers.layout import COMMON_GAINS
-from maglevd.controllers.reference import RATE_WHERE_NULL
+from maglevd.controllers.schema import RATE_WHERE_NULL
 from maglevd.controllers.table import CONTROLLERS, index_of
 
 
@@ -27,7 +27,7 @@ def has_common_state(module):
 def reference_rates(config, module=None):
     """Per DOF the reference's rate (m/s, rad/s; 0: a step): controller.reference_rate,
     and where that is null the controller module's own (its REFERENCE_RATE), else
-    reference.RATE_WHERE_NULL.  module None: the configured controller's."""
+    schema.RATE_WHERE_NULL.  module None: the configured controller's."""
     own = dict(RATE_WHERE_NULL, **getattr(module or controller_module(config), "REFERENCE_RATE", {}))
     rates = config["controller"]["reference_rate"]
     return [rates[n] if rates[n] is not None else own[n] for n in DOF_NAMES]

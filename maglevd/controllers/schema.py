@@ -19,7 +19,6 @@ from maglevd.controllers.default_gains import (
                                                PID_KP,
                                                POSE_NOISE,
 )
-from maglevd.controllers.reference import RATE_WHERE_NULL
 from maglevd.controllers.table import choices
 
 ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 and v3 on the Monte Carlo (README)
@@ -30,7 +29,12 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 a
     "a48": 0.0, "a49": 0.0, "a51": 0.0, "a52": 0.0,
 }
 
-# the soft start's rates (controllers/reference.py); X's and psi's null: the controller's own
+# the soft start's rates (m/s, rad/s; 0: a step; controllers/reference.py) where
+# controller.reference_rate is null and the controller module has no REFERENCE_RATE of its
+# own (registry.reference_rates); the defaults of theta, Z and phi.  A payload up to 90 %
+# of the static limit is held from the Table II offsets (README, Headroom)
+RATE_WHERE_NULL = {"X": 0.0, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
+# X's and psi's default null: the controller's own
 REFERENCE_RATE = dict(RATE_WHERE_NULL, X=None, psi=None)
 
 SECTIONS = {
@@ -89,8 +93,10 @@ SECTIONS = {
                                        "with a rate starts from the measured pose (a soft start); 0 = a step; "
                                        "null = the controller's own (X: the kinematic PID 0.03 m/s, its X "
                                        "integrator held while the reference moves, the others a step; psi: "
-                                       "the adaptive law 0.18 rad/s, the others 0.15)",
-                                       min=0.0, nullable=True)
+                                       "the adaptive law 0.18 rad/s, the others 0.15; a log records the null, "
+                                       "so its replay takes the code's value then: pin the rate where a log "
+                                       "must replay across versions)",
+                                       min=0.0, nullable=True, absent=0.0)
                            for name in DOF_NAMES},
         "reference_coordinated": Param(False, "bool", "", "a move's ramps all end together, in the slowest "
                                        "DOF's time (each magnet travels a straight line; controllers/reference.py); "

@@ -17,7 +17,8 @@ import numpy as np
 
 from hal.channels import ChannelMap
 from hal.stage_names import COIL_NAMES, DOF_NAMES
-from maglevd.controllers.registry import reference_rates
+from maglevd.controllers.registry import has_common_state, reference_rates
+from maglevd.controllers.table import CONTROLLERS
 from maglevd.log.reader import Log
 from maglevd.tools import metrics, run_figures
 
@@ -72,21 +73,24 @@ def coil_resistances(derived):
     return out
 
 
-def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, steady, resistance=None):
+def transient_and_effort(t, pose, ref, coil_currents, dac_codes, config, rate, steady, resistance=None, ran=None):
     """Per DOF the transient (settling, overshoot) and the resolution at rest; per coil
     the control effort (peak and at-rest rms current and voltage, time at the clamp,
     and the I^2 R the coil dissipates at rest when its resistance is known).
     Plain arrays [n, 5] (ref NaN where no controller logged one: the configured
-    reference); `steady` is the slice of samples at rest.  `maglevd report`
-    and the campaign workers (maglevd.campaign.run_one) both compute it here, in one
-    compiled pass (run_figures)."""
+    reference); `steady` is the slice of samples at rest.  ran: the controller
+    modules that ran (a daemon's live switch; None: the configured one): each ramps
+    at its own rates (registry.reference_rates), and the fastest of them tells a
+    ramp from a step.  `maglevd report` and the campaign workers
+    (maglevd.campaign.run_one) both compute it here, in one compiled pass (run_figures)."""
     n = len(t)
     for name, a in (("pose", pose), ("reference", ref), ("coil currents", coil_currents), ("DAC codes", dac_codes)):
         if a.shape != (n, 5):           # the kernels index without bounds checks
             raise ValueError(f"transient_and_effort: {name} is {a.shape}, not ({n}, 5) like the time column")
     c = config["controller"]
     # a ramp at reference_rate is measured from its end (run_figures.setpoint_column); an excitation does not slew
-    steps = np.zeros(5) if c["excitation"]["dof"] != "none" else np.array(reference_rates(config)) / rate
+    rates = np.max([reference_rates(config, m) for m in ran], axis=0) if ran else np.array(reference_rates(config))
+    steps = np.zeros(5) if c["excitation"]["dof"] != "none" else rates / rate
     start, stop, _ = steady.indices(len(t))
     ref0 = np.array([c["reference"][name] for name in DOF_NAMES])
     dof = np.empty((5, run_figures.N_DOF_FIGURES))
@@ -140,7 +144,9 @@ def analyse(path, truth=False, steady_fraction=0.25):
     if config["controller"]["type"] == "pid":
         out["partition"] = config["controller"]["partition"]
     pose = np.column_stack([pose_src[name] for name in DOF_NAMES])
-    out.update(transient_and_effort(t, pose, ref, sample["i"], sample["dac"], config, rate, steady, resistance))
+    modules = [c.module for c in CONTROLLERS if c.name in names and has_common_state(c.module)]
+    out.update(transient_and_effort(t, pose, ref, sample["i"], sample["dac"], config, rate, steady, resistance,
+                                    modules))
     exc = config["controller"]["excitation"]
     # the response from the samples a controller ran in (it generates the excitation)
     window = (t >= exc["start"]) & (t <= exc["start"] + exc["duration"]) & ~np.isnan(state["ref"][:, 0])
