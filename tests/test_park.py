@@ -5,6 +5,7 @@ import copy
 import json
 
 import numpy as np
+import pytest
 import yaml
 
 from hal.backends import make_card
@@ -26,11 +27,11 @@ def contact_speed(x, x_dot, stop=STOP, within=5e-6):
     return abs(float(x_dot[k]))
 
 
-def _levitating():
-    """The daemon's controller bank (adaptive) at 10 kHz, lockstep, 0.3 s after start."""
+def _levitating(kind="adaptive"):
+    """The daemon's controller bank (this controller active) at 10 kHz, lockstep, 0.3 s after start."""
     config = defaults()
     config["loop"]["rate_hz"] = RATE
-    config["controller"]["type"] = "adaptive"
+    config["controller"]["type"] = kind
     card = make_card(config)
     card.open()
     loop = make_loop(config, card, live_switch=True)
@@ -38,8 +39,9 @@ def _levitating():
     return config, loop, rows0
 
 
-def test_the_reference_rate_brings_the_carrier_onto_the_stop_slowly():
-    config, loop, rows0 = _levitating()
+@pytest.mark.parametrize("kind", ["adaptive", "pid"])     # the PID's X integrator holds while X moves
+def test_the_reference_rate_brings_the_carrier_onto_the_stop_slowly(kind):
+    config, loop, rows0 = _levitating(kind)
     new = copy.deepcopy(config)
     apply_override(new, "controller.reference.X", -STOP, "test")
     apply_override(new, "controller.reference_rate.X", 1.5e-3, "test")
