@@ -5,12 +5,14 @@
 # (30 mm/s, 0.5 rad/s): a step from the Table II offsets overshot 0.11 mm and 0.76 mrad
 # (paper 000: 0.10, 0.33).  At 80 mm/s X overshot 0.002 mm empty but 0.054 mm with 250 g
 # (the lateral coils at their limit, a heavier carrier); at 30 mm/s, the kinematic PID's
-# own X rate, 0.001 and 0.007 mm, X settling in 0.025 s instead of 0.011 s.
+# own X rate, 0.001 and 0.007 mm, X settling in 0.025 s instead of 0.011 s.  psi ramps at
+# 0.12 rad/s (the others' 0.15): with 250 g psi overshot 0.041 mrad against 0.014 empty and
+# Z 0.019 against 0.010 mm; now 0.016 and 0.011 (empty 0.018, 0.010), psi settling 0.037 s.
 loop:
   rate_hz: 20000
 controller:
   type: pid
-  reference_rate: {X: 0.03, theta: 0.5}
+  reference_rate: {X: 0.03, theta: 0.5, psi: 0.12}
   partition: kinematic
   rates: observer
   observer:
