@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -30,16 +31,30 @@ def thread_sched(pid_dir, name):
 
 @pytest.mark.skipif(not ROOT, reason="SCHED_FIFO needs root or CAP_SYS_NICE")
 def test_zmq_io_thread_runs_fifo_on_the_given_cpus():
+    """This context's I/O thread (others in this process, e.g. an earlier test's
+    zmq.Context.instance(), keep theirs); the socket is closed whatever happens, or
+    ctx.term() would wait for it forever and a failed assertion would hang the suite."""
+    before = {t for t in glob.glob("/proc/self/task/*")}
     ctx = zmq.Context()
+    sock = None
     try:
         applied = tune_io_threads(ctx, 7, [0])
         sock = ctx.socket(zmq.PUB)
         sock.bind("tcp://127.0.0.1:0")
-        io = thread_sched("/proc/self", "ZMQbg/IO/0")
-        assert io and io[-1][:2] == (os.SCHED_FIFO, 7), io
+        deadline = time.monotonic() + 5.0
+        while True:                  # the thread names itself once it runs: poll for it
+            new = [t for t in glob.glob("/proc/self/task/*") if t not in before
+                   and open(f"{t}/comm").read().strip() == "ZMQbg/IO/0"]
+            if new or time.monotonic() > deadline:
+                break
+            time.sleep(0.01)
+        assert len(new) == 1, new
+        f = open(f"{new[0]}/stat").read().rsplit(")", 1)[1].split()
+        assert (int(f[38]), int(f[37])) == (os.SCHED_FIFO, 7)
         assert applied == "SCHED_FIFO 7 on CPUs [0]"
-        sock.close(0)
     finally:
+        if sock is not None:
+            sock.close(0)
         ctx.term()
 
 
