@@ -141,12 +141,10 @@ PAYLOADS_KG = (0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4)
 def payloads(workdir, duration):
     """Settling per DOF from the Table II offsets at each payload, and its ratio to the empty figure."""
     import numpy as np
-    from sim_plant.static_load import static_payload_limit
+    from sim_plant.static_load import limits_at_rest_and_start
     config = _config("configs/table2.yaml", None, {})
-    limit = config["controller"]["current_loop"]["current_limit"]
-    plant = config["plant"]
-    kg, coil, _ = static_payload_limit(plant, limit)
-    kg0, coil0, _ = static_payload_limit(plant, limit, pose=[plant["initial"][n] for n in DOFS])
+    (kg, coil), (kg0, coil0) = limits_at_rest_and_start(config["plant"],
+                                                        config["controller"]["current_loop"]["current_limit"])
     print()
     print(f"Payload from the Table II offsets.  Static limit of the actuators (sim_plant.static_load): {kg:.3f} kg at "
           f"the operating point ({coil} at its limit), 90 % = {0.9 * kg:.3f} kg; {kg0:.3f} kg at the Table II initial "

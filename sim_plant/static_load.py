@@ -63,6 +63,25 @@ def static_payload_limit(plant, current_limit, hi_kg=20.0, tol_kg=1e-4, pose=Non
     return lo, _limiting(hold(hi), limit), hold(lo)
 
 
+def initial_pose(plant):
+    """The plant's configured initial pose (X theta Z phi psi), or None at the operating point."""
+    pose = [plant["initial"][name] for name in L.DOF_NAMES]
+    return pose if any(pose) else None
+
+
+def limits_at_rest_and_start(plant, current_limit):
+    """((kg, coil) at the operating point, (kg, coil) at the initial pose or None when
+    the plant starts at the operating point): what a payload report compares with
+    (static_payload_limit).  From paper 000's Table II offsets the second is lower:
+    the gaps are larger and the repulsion per ampere smaller."""
+    kg, coil, _ = static_payload_limit(plant, current_limit)
+    pose = initial_pose(plant)
+    if pose is None:
+        return (kg, coil), None
+    kg0, coil0, _ = static_payload_limit(plant, current_limit, pose=pose)
+    return (kg, coil), (kg0, coil0)
+
+
 def payload_capacity(plant, current_limit, pose=None):
     """(payload kg, coil): static_payload_limit in closed form.  The payload is a
     point mass at the centre, so it adds weight and no moment: at a fixed pose the

@@ -335,12 +335,13 @@ def test_from_the_table2_offsets_less_is_held_than_at_the_operating_point():
     than IA can give there, which is why that payload falls from those offsets."""
     import numpy as np
     from maglevd.config.loader import load
-    from sim_plant.static_load import holding_currents, payload_capacity, static_payload_limit
+    from sim_plant.static_load import holding_currents, limits_at_rest_and_start, payload_capacity, static_payload_limit
     c = load(f"{REPO}/configs/table2.yaml")
     plant, limit = c["plant"], c["controller"]["current_loop"]["current_limit"]
     pose = [plant["initial"][n] for n in ("X", "theta", "Z", "phi", "psi")]
     nominal, _, _ = static_payload_limit(plant, limit)
     there, coil, currents = static_payload_limit(plant, limit, pose=pose)
+    assert limits_at_rest_and_start(plant, limit) == ((nominal, "IA"), (there, coil))
     assert coil == "IA" and abs(currents[2]) == pytest.approx(limit[2], rel=1e-3)
     assert 0.3 < there < 0.9 * nominal
     assert payload_capacity(plant, limit, pose=pose)[0] == pytest.approx(there, abs=2e-4)

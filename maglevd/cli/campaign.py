@@ -167,15 +167,13 @@ def _capacity_shares(camp):
 def _static_limit(camp):
     """The actuators' static payload limit for the campaign's base plant, at the
     operating point and (when the base starts elsewhere) at its initial pose."""
-    from hal.stage_names import COIL_NAMES, DOF_NAMES
-    from sim_plant.static_load import static_payload_limit
+    from hal.stage_names import COIL_NAMES
+    from sim_plant.static_load import limits_at_rest_and_start
     limit = camp.base["controller"]["current_loop"]["current_limit"]
-    plant = camp.base["plant"]
-    kg, coil, _ = static_payload_limit(plant, limit)
+    (kg, coil), at_start = limits_at_rest_and_start(camp.base["plant"], limit)
     out = {"kg": kg, "coil": coil, "current_limit_A": limit[COIL_NAMES.index(coil)] if coil else None}
-    pose = [plant["initial"][name] for name in DOF_NAMES]
-    if any(pose):
-        out["initial_pose_kg"], out["initial_pose_coil"], _ = static_payload_limit(plant, limit, pose=pose)
+    if at_start is not None:
+        out["initial_pose_kg"], out["initial_pose_coil"] = at_start
     return out
 
 
