@@ -42,9 +42,11 @@ def simulate(config, duration_s, reuse=False):
 def simulate_figure_columns(config, duration_s, reuse=False):
     """(columns, loop) of a lockstep run that keeps only what the figures read
     (figure_columns).  The cycle runs CHUNK_SAMPLES rows at a time into one small
-    buffer, gathered after each chunk: the same samples as simulate (every
-    sample's seq and time are the same), but ~9 MB of rows are never written out
-    of the cache and read back (measured: the loop 4 % faster, the figures 3x).
+    buffer, gathered after each chunk, all in one compiled call
+    (run_lockstep_columns): the same samples as simulate (every sample's seq and
+    time are the same), but ~9 MB of rows are never written out of the cache and
+    read back (measured: the loop 4 % faster, the figures 3x), and no Python runs
+    between chunks (a NumPy gather a chunk cost 18 us, 20 of them 3 % of a run).
     reuse: the chunk and the columns in this thread's reused buffers (valid until
     its next reuse call; without it both are fresh): no fresh 1.7 MB array a
     run, which the allocator may hand back to the kernel and fault in again
@@ -52,16 +54,11 @@ def simulate_figure_columns(config, duration_s, reuse=False):
     rate = config["loop"]["rate_hz"]
     n = int(round(duration_s * rate))
     loop = _make(config)
-    m = min(n, CHUNK_SAMPLES)
+    m = max(min(n, CHUNK_SAMPLES), 1)
     chunk = _reused("chunk", m, loop.layout.width) if reuse else np.zeros((m, loop.layout.width))
-    index = _figure_column_index(loop)
     cols = _reused("columns", n, N_FIGURE_COLUMNS) if reuse else np.empty((n, N_FIGURE_COLUMNS))
-    for k0 in range(0, n, CHUNK_SAMPLES):
-        k1 = min(k0 + CHUNK_SAMPLES, n)
-        loop.entry.run_lockstep(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, k0,
-                                chunk[:k1 - k0])
-        np.take(chunk[:k1 - k0], np.maximum(index, 0), axis=1, out=cols[k0:k1])
-    cols[:, index < 0] = np.nan
+    loop.entry.run_lockstep_columns(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, chunk,
+                                    _figure_column_index(loop), cols)
     return cols, loop
 
 

@@ -12,6 +12,7 @@ run-time arguments instead would make numba compile them in every process).
     ctrl = (gains, state)
     safety = (limits, state)                          maglevd.safety.monitor
 """
+import math
 from types import SimpleNamespace
 
 from numba import njit
@@ -37,7 +38,8 @@ def closure_jit(tag):
 
 
 def make_cycle(read_adc, write_dac, control, tag):
-    """controller_outputs, control_cycle, recompute_dac and run_lockstep for these
+    """controller_outputs, control_cycle, recompute_dac, run_lockstep and
+    run_lockstep_columns for these
     kernels (read_adc and write_dac may be None where only recompute_dac is used);
     tag: unique for this set of kernels (maglevd.rt.entry passes its module name)."""
     jit = closure_jit(tag)
@@ -124,5 +126,20 @@ def make_cycle(read_adc, write_dac, control, tag):
             seq = first_seq + k
             control_cycle(dev, io, ctrl, safety, buf, seq / rate_hz, seq, rows[k])
 
+    @jit
+    def run_lockstep_columns(dev, io, ctrl, safety, buf, rate_hz, chunk, index, columns):
+        """columns.shape[0] cycles as run_lockstep from seq 0, chunk.shape[0] rows at a
+        time into chunk, keeping of each row only columns[k, c] = row[index[c]]
+        (NaN where index[c] < 0): a campaign run's figure columns with one call
+        from Python, and its rows never written out of the cache."""
+        n, m = columns.shape[0], chunk.shape[0]
+        for k0 in range(0, n, m):
+            rows = chunk[:min(m, n - k0)]
+            run_lockstep(dev, io, ctrl, safety, buf, rate_hz, k0, rows)
+            for k in range(rows.shape[0]):
+                for c in range(index.shape[0]):
+                    columns[k0 + k, c] = rows[k, index[c]] if index[c] >= 0 else math.nan
+
     return SimpleNamespace(controller_outputs=controller_outputs, control_cycle=control_cycle,
-                           recompute_dac=recompute_dac, run_lockstep=run_lockstep)
+                           recompute_dac=recompute_dac, run_lockstep=run_lockstep,
+                           run_lockstep_columns=run_lockstep_columns)

@@ -6,7 +6,7 @@ functions), which numba cannot cache: each process would compile them again
 (5-6 s).  `entry_points(card, control)` writes a small module per (card,
 controller) pair that builds the cycle around the kernels
 (maglevd.rt.cycle.make_cycle, maglevd.rt.loop.make_realtime_loop) and wraps
-its three entry points with `hal.kernel_jit` (cached), imports it, and returns it;
+its entry points with `hal.kernel_jit` (cached), imports it, and returns it;
 numba caches the wrappers with everything they call.
 
 The modules live in the kernel cache of this state of the source code
@@ -32,6 +32,7 @@ from maglevd.rt.loop import make_realtime_loop
 _REALTIME = '''
 _cycle = make_cycle(read_adc, write_dac, control, __name__)
 _run_lockstep = _cycle.run_lockstep
+_run_lockstep_columns = _cycle.run_lockstep_columns
 _run_realtime = make_realtime_loop(_cycle.control_cycle, safe_output, __name__)
 
 
@@ -43,6 +44,11 @@ def run_realtime(dev, io, ctrl, safety, buf, ring, timing_col, status, mailbox, 
 @kernel_jit
 def run_lockstep(dev, io, ctrl, safety, buf, rate_hz, first_seq, rows):
     _run_lockstep(dev, io, ctrl, safety, buf, rate_hz, first_seq, rows)
+
+
+@kernel_jit
+def run_lockstep_columns(dev, io, ctrl, safety, buf, rate_hz, chunk, index, columns):
+    _run_lockstep_columns(dev, io, ctrl, safety, buf, rate_hz, chunk, index, columns)
 '''
 
 _VERIFY = '''
