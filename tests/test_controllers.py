@@ -170,7 +170,7 @@ def test_the_adaptive_laws_x_mass_follows_the_load_the_observer_learnt(compiled)
     config = defaults()
     config["controller"]["type"] = "adaptive"
     gains, state = make_arrays(config, adaptive)
-    assert gains[adaptive.G_MASS_FROM_LOAD] == pytest.approx(1 / 9.81)
+    assert gains[adaptive.G_MASS_FROM_LOAD] == 1.0
     for bias, expected in ((0.0, 1.0), (-0.3 * 9.81, 1.3), (20.0, 0.5), (-30.0, 2.0)):
         state[adaptive.S_BIAS_Z] = bias
         assert ratio(gains, state) == pytest.approx(expected)

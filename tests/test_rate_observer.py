@@ -29,7 +29,7 @@ def test_compiled_and_plain_python_give_the_same_numbers():
         trace = []
         for k in range(200):
             pose, currents = rng.normal(size=5) * 1e-5, rng.normal(size=5) * 0.1
-            fn(pose, currents, ad, bd, gain, est, rates, k > 0)
+            fn(pose, currents, ad, bd, gain, np.array([1.0, 0, 0, 0, 0]), est, rates, k > 0)
             trace.append(np.concatenate([est, rates]))
         out.append(np.array(trace))
     assert np.array_equal(out[0], out[1])
@@ -130,3 +130,71 @@ def test_the_adaptive_estimates_drift_less_on_the_observer_rates():
     observer, filtered = _db_drift("observer"), _db_drift("filter")
     assert np.all(np.isfinite(observer))
     assert np.all(observer[-1] < filtered[-1]), (observer[-1], filtered[-1])
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_with_mass_from_load_x_is_predicted_on_the_mass_the_z_bias_implies(compiled):
+    """A Z bias d is a payload of -d/g times the nominal mass (load_mass_ratio, clamped
+    to 0.5..2): X's input then accelerates the carrier 1/ratio as much, and the
+    other DOFs' predictions do not change; without the flag X's does not either."""
+    from maglevd.controllers.rate_observer import load_mass_ratio
+    step_fn = observer_step if compiled else observer_step.py_func
+    ratio_fn = load_mass_ratio if compiled else load_mass_ratio.py_func
+    for bias, expected in ((0.0, 1.0), (-0.37 * 9.81, 1.37), (20.0, 0.5), (-30.0, 2.0)):
+        est = np.zeros(15)
+        est[3 * 2 + 2] = bias
+        assert ratio_fn(est) == pytest.approx(expected)
+    ad, bd, _ = (a.ravel() for a in gains_for(defaults()))
+    no_gain = np.zeros(15)                          # the prediction alone
+    currents = np.array([0.3, -0.2, 0.1, 0.05, -0.05])
+    out = {}
+    for flag in (0.0, 1.0):
+        for bias in (0.0, -0.37 * 9.81):
+            est, rates = np.zeros(15), np.zeros(5)
+            est[3 * 2 + 2] = bias
+            step_fn(np.zeros(5), currents, ad, bd, no_gain, np.array([flag, 0, 0, 0, 0]), est, rates, True)
+            out[flag, bias] = est.copy()
+    loaded = -0.37 * 9.81
+    assert out[1.0, 0.0][1] == out[0.0, 0.0][1] != 0.0                   # no load: the nominal model
+    assert out[1.0, loaded][1] == pytest.approx(out[0.0, loaded][1] / 1.37, rel=1e-12)
+    assert np.array_equal(out[1.0, loaded][3:], out[0.0, loaded][3:])      # theta .. psi as before
+
+
+def test_the_pid_scales_its_x_command_by_the_same_ratio():
+    """stages.mass_scale, which the kinematic PID runs after its loops: u_X x ratio
+    where observer.mass_from_load is on (the default), nothing else touched; off,
+    or without the observer, the command as the loops gave it."""
+    from maglevd.config.loader import load
+    from maglevd.controllers import pid_kinematic
+    from maglevd.controllers.registry import make_arrays
+    from maglevd.controllers.stages import G_OBS_MASS, S_OBS, S_U, mass_scale
+    for fn in (mass_scale, mass_scale.py_func):
+        for overrides, scaled in (([], True), (["controller.observer.mass_from_load=false"], False),
+                                  (["controller.rates=filter"], False)):
+            gains, state = make_arrays(load(f"{REPO}/configs/table2.yaml", ["controller.type=pid"] + overrides),
+                                       pid_kinematic)
+            assert list(gains[G_OBS_MASS:G_OBS_MASS + 5]) == [1.0 if scaled else 0.0, 0, 0, 0, 0]
+            u = np.array([0.2, -0.1, 1.5, 0.3, -0.4])
+            state[S_U:S_U + 5] = u
+            state[S_OBS + 3 * 2 + 2] = -0.37 * 9.81
+            fn(gains, state)
+            assert state[S_U] == pytest.approx(u[0] * (1.37 if scaled else 1.0), rel=1e-12)
+            assert np.array_equal(state[S_U + 1:S_U + 5], u[1:])
+
+
+def test_a_payload_no_longer_makes_the_fast_pids_x_overshoot():
+    """From the Table II offsets with 250 g the fast PID (configs/pid_fast.yaml)
+    overshot X by 6 um on the nominal model, 0.6 um empty; on the mass the Z bias
+    implies, under 2 um (true pose)."""
+    from maglevd.campaign.run_one import simulate
+    from maglevd.config.loader import apply_override, read_yaml
+    with open(f"{REPO}/configs/pid_fast.yaml") as f:
+        fast = read_yaml(f.read())["controller"]
+    overshoot = {}
+    for on in (False, True):
+        config = load(f"{REPO}/configs/table2.yaml", ["plant.payload_mass=0.25"])
+        apply_override(config, "controller", fast, "pid_fast.yaml")
+        config["controller"]["observer"]["mass_from_load"] = on
+        rows, loop = simulate(config, 0.06)
+        overshoot[on] = -rows[:, loop.layout.aux][:, 0].min()          # X starts at +0.55 mm
+    assert overshoot[False] > 4e-6 and overshoot[True] < 2e-6, overshoot

@@ -8,6 +8,7 @@ from hal.kernel_jit import kernel_jit
 from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.allocation import modal_component
+from maglevd.controllers.rate_observer import load_mass_ratio
 from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
 GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1),
@@ -17,16 +18,14 @@ GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST
 STATE = COMMON_STATE.extend([("lateral", 6), ("d_ab", 6), ("v_hat", 3), ("d_c", 12), ("s", 5)])
 G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the law sees the observer's pose (rate_observer)
-G_MASS_FROM_LOAD = GAINS.offset("mass_from_load")  # 1/g (s^2/m): X's mass from the Z load bias; 0 = off
+G_MASS_FROM_LOAD = GAINS.offset("mass_from_load")  # 1: X's b_hat on the mass the Z load bias implies; 0 = off
 S_BIAS_Z = S_OBS + 3 * 2 + 2                      # the observer's acceleration bias on Z: (y, y', d) per DOF
-MASS_RATIO_RANGE = (0.5, 2.0)
 # this law's psi soft start where controller.reference_rate.psi is null: faster than the
 # others' 0.15 rad/s, which with its psi disturbance estimate at gamma v5 60 (was 120)
 # takes psi's overshoot from the Table II offsets from 0.033 to 0.019 mrad (true pose) and
 # its settling from 0.045 to 0.043 s; at 0.15 rad/s and v5 60 psi settled too late in 7 %
 # of the Monte Carlo (README, Headroom)
 REFERENCE_RATE = {"psi": 0.18}
-NOMINAL_GRAVITY = 9.81                            # m/s^2, the design model's (paper 000 Table I's g)
 S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
 G_DT = COMMON_GAINS.offset("dt")
 
@@ -42,14 +41,11 @@ def _excess(state, d):
 
 @kernel_jit
 def mass_ratio(gains, state):
-    """The carrier's mass over the nominal one, from the static load the observer's
-    Z bias has learnt: held still, a payload m on the nominal model's mass m0 is an
-    acceleration bias d = -m g / m0, so (m0 + m) / m0 = 1 - d / g (clamped to
-    MASS_RATIO_RANGE).  The vertical loops learn a payload within some 20 ms
-    (observer.bias_hz); the lateral law's own b_hat, adapting on the X error, far
-    slower.  1 when off or without the observer (d stays 0)."""
-    r = 1.0 - gains[G_MASS_FROM_LOAD] * state[S_BIAS_Z]
-    return min(MASS_RATIO_RANGE[1], max(MASS_RATIO_RANGE[0], r))
+    """The carrier's mass over the nominal one (rate_observer.load_mass_ratio, from
+    the static load the observer's Z bias has learnt within some 20 ms; the
+    lateral law's own b_hat, adapting on the X error, learns it far slower).  1
+    when off or without the observer (d stays 0)."""
+    return load_mass_ratio(state[S_OBS:S_OBS + 15]) if gains[G_MASS_FROM_LOAD] != 0.0 else 1.0
 
 
 @kernel_jit
@@ -100,7 +96,7 @@ def fill_gains(config, gains):
     law[18] = 1.0 if a["hold_when_saturated"] else 0.0
     c = config["controller"]
     gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and a["estimated_pose"] else 0.0
-    gains[G_MASS_FROM_LOAD] = 1.0 / NOMINAL_GRAVITY if a["mass_from_load"] and c["rates"] == "observer" else 0.0
+    gains[G_MASS_FROM_LOAD] = 1.0 if a["mass_from_load"] and c["rates"] == "observer" else 0.0
     gamma = gains[GAINS.slice("gamma")]
     initial = gains[GAINS.slice("initial")]
     for k, name in enumerate(ESTIMATE_NAMES):

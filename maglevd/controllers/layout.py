@@ -22,6 +22,7 @@ COMMON_GAINS = ArrayLayout([
     ("obs_bd", 15),             # observer: input column per DOF (per measured modal A)
     ("obs_l", 15),              # observer: steady-state Kalman gain per DOF
     ("obs_ff", 5),              # observer: load feedforward -d/b per DOF, 1/b (modal A per m/s^2); 0 = off
+    ("obs_mass", 5),            # 1: the observer's input on this DOF, and the PID's command, on the carrier's mass
     ("alloc_w", 5),             # allocation weights per modal DOF; all 0 = clip each coil alone (allocation)
 ])
 

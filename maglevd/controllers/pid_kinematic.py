@@ -10,7 +10,7 @@ from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import integrates, pid_update
 from maglevd.controllers.reference import EXC_DOF, M_GOAL
 from maglevd.controllers.stages import (S_I_CMD, S_OBS, S_REF, S_REF_MOVE, S_U, S_VEL, begin, finish_modal,
-                                        load_feedforward)
+                                        load_feedforward, mass_scale)
 
 GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
                              ("bang_level", 5), ("estimated_pose", 1), ("integration_band", 5),
@@ -54,6 +54,7 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
                                     S_INTEGRATOR + d, gains[G_INT_BAND + d], gains[G_BANG_T + d],
                                     gains[G_BANG_L + d])
     load_feedforward(gains, state)
+    mass_scale(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
     # anti-windup through the allocation: where the coils could not deliver the
     # command, this sample's integration is undone if it pushed further that way

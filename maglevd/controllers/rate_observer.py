@@ -24,6 +24,9 @@ With the adaptive law the model is the fixed nominal one, never the law's
 estimates: the rates the law adapts on cannot move with the estimates they
 drive (the round-one reason for a model-free filter).  What the law does
 change -- the currents -- enters as a measured input, as for any controller.
+The one model term that moves (observer.mass_from_load, for every controller)
+is X's b_j, on the carrier's mass as the filter's own Z bias gives it
+(load_mass_ratio): an estimate of this filter, not of the law.
 """
 import functools
 
@@ -33,6 +36,8 @@ from hal.kernel_jit import kernel_jit
 from maglevd.rt.kinematics import modal_from_currents
 
 N_OBS = 3          # per DOF: pose, rate, acceleration bias
+NOMINAL_GRAVITY = 9.81          # m/s^2, the design model's (paper 000 Table I's g)
+MASS_RATIO_RANGE = (0.5, 2.0)   # load_mass_ratio's clamp
 
 
 def discrete_model(a, b, dt):
@@ -78,14 +83,31 @@ def _observer_design(key):
 
 
 @kernel_jit
-def observer_step(pose, coil_currents, ad, bd, gain, est, rates, started):
+def load_mass_ratio(est):
+    """The carrier's mass over the nominal one, from the static load the Z bias has
+    learnt: held still, a payload m on the nominal model's mass m0 is an
+    acceleration bias d = -m g / m0, so (m0 + m) / m0 = 1 - d / g (clamped to
+    MASS_RATIO_RANGE).  A point mass at the centre adds mass, not inertia, so it
+    slows X and Z; Z's own model stays nominal, its bias being what learns the
+    load (within some 20 ms at bias_hz 80).  est: float64[15] as observer_step's."""
+    r = 1.0 - est[3 * 2 + 2] * (1.0 / NOMINAL_GRAVITY)     # as the adaptive law's gain 1/g was: logs still verify
+    return min(MASS_RATIO_RANGE[1], max(MASS_RATIO_RANGE[0], r))
+
+
+@kernel_jit
+def observer_step(pose, coil_currents, ad, bd, gain, mass_scaled, est, rates, started):
     """One predict-correct step of the five filters.  est: float64[15] (y, y', d
     per DOF); rates: float64[5] out, which first holds the measured modal
     currents (u = T I): rates[j] is read as u_j before it is overwritten with
-    the rate of DOF j.  Before `started` the filters start at rest on the pose."""
+    the rate of DOF j.  mass_scaled[j] = 1: DOF j's input acts on the carrier's
+    mass (load_mass_ratio), not the nominal one.  Before `started` the filters
+    start at rest on the pose."""
     u_meas = rates
     modal_from_currents(coil_currents, u_meas)
+    inv_ratio = 1.0 / load_mass_ratio(est)
     for j in range(5):
+        if mass_scaled[j] != 0.0:
+            u_meas[j] *= inv_ratio
         o = 3 * j
         if not started:
             est[o], est[o + 1], est[o + 2] = pose[j], 0.0, 0.0

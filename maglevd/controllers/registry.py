@@ -60,6 +60,7 @@ def _fill_common(config, gains, module):
         if o["load_feedforward"]:            # the vertical DOFs, which carry the static load
             g("obs_ff")[2:5] = [1.0 / b for b in o["accel_per_u"][2:5]]
         g("obs_ad")[:], g("obs_bd")[:], g("obs_l")[:] = ad.ravel(), bd.ravel(), gain.ravel()
+        g("obs_mass")[0] = 1.0 if o["mass_from_load"] else 0.0       # X: the DOF a payload's mass slows
     if c["allocation"]["enabled"]:
         g("alloc_w")[:] = c["allocation"]["weights"]
     exc = c["excitation"]

@@ -55,6 +55,13 @@ SECTIONS = {
                                       "(Z, phi, psi; -d/b added to the modal command), for pid and adaptive alike.  "
                                       "With adaptive, whose v_hat learns the load too, a payload put on dips less "
                                       "but is back in its 10 % band later (README, Headroom)"),
+            "mass_from_load": Param(True, "bool", "", "X's model input on the carrier's mass, not the nominal one: "
+                                    "the nominal mass x (1 - d_hat_Z / g) from the Z bias (rate_observer.load_mass_ratio; "
+                                    "a payload adds mass, not inertia), and the PID's X command scaled by the same ratio, "
+                                    "so its loop sees the plant it was designed on.  From the Table II offsets with 250 g "
+                                    "it takes the fast PID's X overshoot from 6.2 to 1.6 um and the fast adaptive law's "
+                                    "from 3.2 to 1.1 um (empty: 0.6, 0.4; true pose); false: the nominal model",
+                                    absent=False),
             "bias_hz": Param([40.0, 40.0, 80.0, 40.0, 40.0], "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
                              "offsets, model error) follows", length=5, gt=0.0),
             "accel_per_pose": Param(OBSERVER_ACCEL_PER_POSE, "floats", "1/s^2", "model a = k/m per DOF "

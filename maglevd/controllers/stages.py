@@ -11,7 +11,7 @@ from maglevd.controllers.allocation import allocate
 from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.layout import COMMON_GAINS as G
 from maglevd.controllers.layout import COMMON_STATE as S
-from maglevd.controllers.rate_observer import observer_step
+from maglevd.controllers.rate_observer import load_mass_ratio, observer_step
 from maglevd.controllers.reference import N_MOVE, reference
 from maglevd.controllers.velocity_filter import velocity_step
 from maglevd.rt.kinematics import currents_from_modal
@@ -22,7 +22,7 @@ G_V_CLAMP, G_I_MAX, G_REF, G_EXC = G.offset("v_clamp"), G.offset("i_max"), G.off
 G_REF_RATE, G_REF_SYNC, G_REF_DECEL = G.offset("ref_rate"), G.offset("ref_sync"), G.offset("ref_decel")
 G_RATES = G.offset("rates")
 G_OBS_AD, G_OBS_BD, G_OBS_L = G.offset("obs_ad"), G.offset("obs_bd"), G.offset("obs_l")
-G_ALLOC_W, G_OBS_FF = G.offset("alloc_w"), G.offset("obs_ff")
+G_ALLOC_W, G_OBS_FF, G_OBS_MASS = G.offset("alloc_w"), G.offset("obs_ff"), G.offset("obs_mass")
 S_POSE_F, S_VEL, S_REF, S_U = S.offset("pose_f"), S.offset("vel"), S.offset("ref"), S.offset("u")
 S_I_CMD, S_CUR_INT, S_STARTED = S.offset("i_cmd"), S.offset("cur_int"), S.offset("started")
 S_OBS, S_REF_MOVE = S.offset("obs"), S.offset("ref_move")
@@ -38,7 +38,7 @@ def begin(t, pose, coil_currents, gains, state):
               pose, state[S_REF_MOVE:S_REF_MOVE + N_MOVE])
     if gains[G_RATES] == 1.0:
         observer_step(pose, coil_currents, gains[G_OBS_AD:G_OBS_AD + 45], gains[G_OBS_BD:G_OBS_BD + 15],
-                      gains[G_OBS_L:G_OBS_L + 15], state[S_OBS:S_OBS + 15],
+                      gains[G_OBS_L:G_OBS_L + 15], gains[G_OBS_MASS:G_OBS_MASS + 5], state[S_OBS:S_OBS + 15],
                       state[S_VEL:S_VEL + 5], started)
     else:
         velocity_step(pose, gains[G_VEL_W], gains[G_VEL_ZETA], gains[G_DT], state, S_POSE_F, S_VEL, started)
@@ -66,6 +66,17 @@ def load_feedforward(gains, state):
     than waiting for an integrator or an adaptive estimate to wind up."""
     for d in range(5):
         state[S_U + d] -= gains[G_OBS_FF + d] * state[S_OBS + 3 * d + 2]
+
+
+@kernel_jit
+def mass_scale(gains, state):
+    """Scale the modal command of each DOF the observer models on the carrier's
+    mass (obs_mass) by that mass over the nominal one (rate_observer.load_mass_ratio):
+    the loop then sees the nominal plant, whatever the payload."""
+    ratio = load_mass_ratio(state[S_OBS:S_OBS + 15])
+    for d in range(5):
+        if gains[G_OBS_MASS + d] != 0.0:
+            state[S_U + d] *= ratio
 
 
 @kernel_jit
