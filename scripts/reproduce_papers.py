@@ -162,6 +162,14 @@ def payloads(workdir, duration):
             fault = next((e["detail"].get("cause") for e in rep["events"] if e["kind"] == "fault"), "none")
             print(f"{ctl + f' {m:.2f} kg':27s}" + "".join(f"{s_:8.3f} ({s_ / e:3.1f}x)" for s_, e in zip(settle, empty))
                   + f"  {fault}")
+    from sim_plant.fastest_move import fastest_vertical_move
+    z0 = config["plant"]["initial"]["Z"]
+    fastest = [fastest_vertical_move(config["plant"], config["controller"]["current_loop"]["current_limit"], m, z0)
+               for m in PAYLOADS_KG]
+    print(f"the fastest Z move the coils allow from +{z0 * 1e3:.2f} mm to rest, a lower bound on Z's settling "
+          f"(sim_plant.fastest_move: Z alone, bang-bang within the current limits), s:")
+    print(f"{'':27s}" + "".join(f"{m:7.2f} kg" for m in PAYLOADS_KG))
+    print(f"{'':27s}" + "".join("       -  " if t is None else f"{t:10.4f}" for t in fastest))
 
 
 def bandwidths(workdir, duration):

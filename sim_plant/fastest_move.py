@@ -1,0 +1,77 @@
+"""How fast the coils could bring a loaded carrier down from an offset to rest at
+the operating point: a lower bound on any controller's vertical settling.
+
+One DOF, Z, the others at their setpoints.  At each height z the vertical force
+the coils can make while holding every other DOF still is a range (the holding
+currents are affine in the load, sim_plant.static_load.payload_capacity): from
+the largest "payload" the coils can carry there to the most negative one, each
+coil within its current limit.  The fastest move from z0 at rest to 0 at rest is
+then bang-bang (Pontryagin, a double integrator with a state-dependent force
+range): the least upward force until the carrier meets the braking curve, the
+most upward force from there on.  Everything left out (the current loops' lag,
+the amplifier's clamp, the other DOFs' own offsets taking coil current, the 2 %
+band) can only make a real move slower, so the figure is a lower bound.
+"""
+import numpy as np
+
+from sim_plant.build import derive
+from sim_plant.static_load import holding_currents
+
+GRAVITY = 9.81          # m/s^2
+
+
+def vertical_payload_range(plant, current_limit, z):
+    """(least, most) payload kg the coils can hold still at height z (m, the
+    other DOFs at 0) with every coil within current_limit (A): negative is a
+    net pull.  The vertical force range is (carrier mass + that) x g."""
+    limit = np.asarray(current_limit, dtype=float)
+    pose = [0.0, 0.0, z, 0.0, 0.0]
+    i0 = holding_currents(plant, 0.0, pose)
+    di = holding_currents(plant, 1.0, pose) - i0
+    lo, hi = -np.inf, np.inf
+    for k in np.flatnonzero(di):
+        a, b = (-limit[k] - i0[k]) / di[k], (limit[k] - i0[k]) / di[k]
+        lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+    return lo, hi
+
+
+def time_to_rest(z0, accel_least, accel_most, dt=1e-5, t_max=1.0):
+    """Seconds of the fastest move from z0 > 0 at rest to 0 at rest, where at
+    height z the acceleration can be anything in [accel_least(z), accel_most(z)]
+    (m/s^2, up positive); None when the carrier cannot be brought to rest at 0.
+    The braking curve is integrated backwards from (0, 0) under accel_most, the
+    fall forwards from (z0, 0) under accel_least until it crosses that curve."""
+    z, v, t = 0.0, 0.0, 0.0
+    curve = [(0.0, 0.0, 0.0)]                     # (z, v, time left to rest) along the braking curve
+    while z < z0:
+        a = accel_most(z)
+        if a <= 0.0 and v >= 0.0:
+            return None                           # no net upward force left to brake with
+        v -= a * dt                               # backwards in time
+        z -= v * dt
+        t += dt
+        curve.append((z, v, t))
+        if t > t_max:
+            return None
+    zc, vc, tc = (np.array(c) for c in zip(*curve))
+    z, v, t = z0, 0.0, 0.0
+    while t <= t_max and z >= 0.0:
+        if v <= np.interp(z, zc, vc):
+            return t + float(np.interp(z, zc, tc))
+        v += accel_least(z) * dt
+        z += v * dt
+        t += dt
+    return None
+
+
+def fastest_vertical_move(plant, current_limit, payload_kg, z0, n_heights=41):
+    """time_to_rest for this plant from Z = z0 (m) with this payload, the force range
+    at each height interpolated from n_heights solves between a little below 0 and z0."""
+    carrier_kg = derive(dict(plant, payload_mass=0.0))["mass"][0]
+    zs = np.linspace(-0.25 * z0, z0, n_heights)
+    ranges = np.array([vertical_payload_range(plant, current_limit, z) for z in zs])
+
+    def accel(column):
+        return lambda z: ((carrier_kg + np.interp(z, zs, ranges[:, column])) / (carrier_kg + payload_kg) - 1.0) \
+            * GRAVITY
+    return time_to_rest(z0, accel(0), accel(1))
