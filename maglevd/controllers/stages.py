@@ -2,6 +2,8 @@
 
     begin:   reference (maglevd.controllers.reference) and pose rates (velocity_filter,
              or rate_observer on the pose and the measured coil currents)
+    load_feedforward, mass_scale:   the static load and the carrier's mass the
+             observer has learnt, applied to a law's modal command
     finish:  modal command u -> coil currents (eq. 3.1-3.2 inverse) within the
              coils' limits (allocation) ->
              current loops (current_loop) -> amplifier volts
