@@ -23,12 +23,16 @@ G_INT_BAND = GAINS.offset("integration_band")    # integral separation (pid_law)
 G_HOLD = GAINS.offset("hold_while_moving")       # per DOF, 1: no integration while its reference moves
 S_INTEGRATOR = STATE.offset("integrator")
 G_DT, G_EXC = COMMON_GAINS.offset("dt"), COMMON_GAINS.offset("exc")
-# this design's soft start where controller.reference_rate.X is null (registry.reference_rates):
+# this design's soft start where controller.reference_rate.X / .psi is null (registry.reference_rates):
 # X ramps in and its integrator holds meanwhile (hold_while_moving), so the lateral coils
 # never saturate and a heavier carrier lags the ramp no more than an empty one (from the
 # Table II offsets X settles in 0.032 s at 0 kg and 0.027-0.031 s up to 0.40 kg, where a
-# step settled in 0.010 s empty and 0.029-0.035 s from 0.25 kg; README, Headroom)
-REFERENCE_RATE = {"X": 0.03}
+# step settled in 0.010 s empty and 0.029-0.035 s from 0.25 kg; README, Headroom).
+# psi ramps at 0.12 rad/s, not the others' 0.15: IA, which also lifts, then has current
+# left to brake a loaded carrier (0.35 kg: psi 0.066 s against 0.068 at 0.15; 0.40 kg: Z and
+# psi 0.094 s against 0.109 and 0.095; Monte Carlo PID 249/250 and 247/250 on the two seeds,
+# 247 and 246 at 0.15), for 0.007 s more empty (0.039 s)
+REFERENCE_RATE = {"X": 0.03, "psi": 0.12}
 
 
 @kernel_jit
