@@ -100,7 +100,8 @@ SECTIONS = {
                                        "with a rate starts from the measured pose (a soft start); 0 = a step; "
                                        "null = the controller's own (X: the kinematic PID 0.03 m/s, its X "
                                        "integrator held while the reference moves, the others a step; psi: "
-                                       "the adaptive law 0.18 rad/s, the others 0.15; a log records the null, "
+                                       "the adaptive law 0.18 rad/s, the kinematic PID 0.12, the others 0.15; "
+                                       "a log records the null, "
                                        "so its replay takes the code's value then: pin the rate where a log "
                                        "must replay across versions)",
                                        min=0.0, nullable=True, absent=0.0)
