@@ -4,7 +4,8 @@ real-time daemon and `maglevd replay --verify`, so all three run exactly the
 same compiled cycle (maglevd.rt.cycle) on the same arrays.
 
     loop = make_loop(config, card, live_switch=False)
-    loop.entry            the cycle's entry points: run_realtime, run_lockstep, recompute_dac
+    loop.entry            the cycle's entry points: run_realtime, run_lockstep,
+                          run_lockstep_columns, recompute_dac
     loop.io, .ctrl, .safety, .buf     the arrays of maglevd.rt.cycle
     loop.layout           the sample row (maglevd.rt.sample_row)
     loop.logged           the controllers whose state the log records
@@ -47,7 +48,8 @@ class Loop:
     @property
     def entry(self):
         """The cycle's cacheable entry points for this card and controller
-        (maglevd.rt.entry): run_realtime, run_lockstep, recompute_dac."""
+        (maglevd.rt.entry): run_realtime, run_lockstep, run_lockstep_columns,
+        recompute_dac."""
         if self._entry is None:
             self._entry = entry_points(self.card, self.control)
         return self._entry
