@@ -87,7 +87,7 @@ def main():
     a = ap.parse_args()
     from maglevd.campaign.results import ResultStore
     from maglevd.campaign.run_one import run_config, simulate, simulate_figure_columns
-    from maglevd.campaign.runner import WarmUp, warm_configs, open_client, run_campaign
+    from maglevd.campaign.runner import WarmUp, open_client, register_warm_up, run_campaign, warm_configs
     from maglevd.campaign.spec import load_campaign
     from maglevd.config.loader import apply_override, load
 
@@ -128,7 +128,7 @@ def main():
         client.wait_for_workers(a.workers)
         # the workers warmed up first, as the back-to-back process already is
         t0 = time.perf_counter()
-        client.register_plugin(WarmUp(warm_configs(camp.runs)))
+        register_warm_up(client, WarmUp(warm_configs(camp.runs)))
         warm_s = time.perf_counter() - t0
         # the same work three ways, in --rounds rounds, so a host slower for a minute
         # falls on all of them: one process back to back, plain processes, the campaign;

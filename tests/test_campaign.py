@@ -181,6 +181,33 @@ def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_pat
     assert [row["run_id"] for row in rows] == list(range(20))                # each run exactly once
 
 
+def test_a_second_campaign_of_the_same_controllers_does_not_warm_the_workers_up_again(tmp_path):
+    """runner.register_warm_up: the warm-up is registered once per client and set
+    of configs (the workers would otherwise compile-check and collect again, ~0.1 s
+    a campaign), and again when the controllers change; the rows are the same."""
+    from maglevd.campaign.runner import open_client, run_campaign
+    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.05]}}, duration=0.02)
+    other = write_spec(tmp_path, {"grid": {"controller.type": ["pid"]}}, duration=0.02, name="other.yaml")
+    client, _ = open_client(None, 1)
+    registered = []
+    register = client.register_plugin
+    client.register_plugin = lambda plugin, *a, **k: (registered.append(plugin.configs[0]["controller"]["type"]),
+                                                      register(plugin, *a, **k))[1]
+    try:
+        client.wait_for_workers(1)
+        rows = []
+        for k, path in enumerate((spec, spec, other)):
+            store = ResultStore(str(tmp_path / f"out{k}"), load_campaign(path))
+            run_campaign(load_campaign(path), store, client)
+            rows.append(store.rows())
+    finally:
+        client.close()
+        client.cluster.close()
+    assert registered == ["adaptive", "pid"], registered
+    strip = lambda rs: [{k: v for k, v in r.items() if k not in ("wall_s", "worker")} for r in rs]   # noqa: E731
+    assert json.dumps(strip(rows[0]), sort_keys=True) == json.dumps(strip(rows[1]), sort_keys=True)  # NaN == NaN
+
+
 def finished_parts(out):
     """The part files a campaign has finished (a part being written is hidden: .part-*)."""
     results = out / "results"

@@ -9,6 +9,7 @@ batches shrink towards the end, so the workers finish together; tasks of
 a lost worker are retried (`retries`).  The loop's kernels release the GIL, so a
 running task never starves the worker's heartbeat.
 """
+import hashlib
 import itertools
 import math
 import os
@@ -50,6 +51,10 @@ class WarmUp(WorkerPlugin):
     def __init__(self, configs):
         self.configs = configs                   # one per distinct controller the campaign runs
 
+    def key(self):
+        """What this warm-up compiles, for telling an identical one already registered."""
+        return hashlib.sha1(pickle.dumps(self.configs, protocol=pickle.HIGHEST_PROTOCOL)).hexdigest()
+
     def setup(self, worker):
         import gc
         from maglevd.campaign.run_one import run_config
@@ -64,6 +69,19 @@ class WarmUp(WorkerPlugin):
         """Replaced by the next campaign's (or removed): what was frozen is collectable again."""
         import gc
         gc.unfreeze()
+
+
+def register_warm_up(client, warm_up):
+    """Register the warm-up on the cluster, unless this client registered the same
+    one last (another campaign of the same controllers on a warm cluster: the
+    workers would set it up again, ~0.1 s of the campaign for nothing).  A
+    worker that joins later gets the registered one from Dask.  Another client's
+    warm-up registered in between is not seen: the workers then compile on their
+    first task instead, slower but no less correct."""
+    key = warm_up.key()
+    if getattr(client, "maglevd_warm_up", None) != key:
+        client.register_plugin(warm_up)
+        client.maglevd_warm_up = key
 
 
 def run_batch(batch, duration_s, log_dir, keep, limits):
@@ -175,7 +193,7 @@ def run_campaign(camp, store, client, batch_size=None, keep="", on_rows=None, re
     log_dir = os.path.join(store.dir, "logs") if keep else ""
     if log_dir:
         os.makedirs(log_dir, exist_ok=True)
-    client.register_plugin(WarmUp(warm_configs(valid)))
+    register_warm_up(client, WarmUp(warm_configs(valid)))
     slots = _Slots(client)
     if batch_size is None:
         batches = guided_batches(valid, slots.current)
