@@ -184,7 +184,7 @@ def main():
     print(f"  campaign, {what}: {campaign_s:6.1f} s  ({n_rows / campaign_s:.1f} runs/s), "
           f"throughput {throughput:.2f}x one process (target >= 1.8x; rounds "
           + ", ".join(f"{s_ / c_:.2f}" for s_, c_ in zip(serial, campaign)) + "); "
-          f"wall {100 * (campaign_s / ideal - 1):+.0f} % against the ideal {ideal:.2f} s from the loop's speed "
+          f"wall {100 * (campaign_s / ideal - 1):+.1f} % against the ideal {ideal:.2f} s from the loop's speed "
           f"(target within 15 %; rounds " + ", ".join(f"{100 * (c_ * per_core * a.workers / sim_total - 1):+.0f}" for c_ in campaign)
           + f" %), {100 * (campaign_s / ideal_runs - 1):+.0f} % against {ideal_runs:.2f} s from the runs' own back to back; "
           f"--batch {a.batch or 'guided'}; first rows after {statistics.median(first) if first else float('nan'):.2f} s")
