@@ -10,7 +10,9 @@ then bang-bang (Pontryagin, a double integrator with a state-dependent force
 range): the least upward force until the carrier meets the braking curve, the
 most upward force from there on.  Everything left out (the current loops' lag,
 the amplifier's clamp, the other DOFs' own offsets taking coil current, the 2 %
-band) can only make a real move slower, so the figure is a lower bound.
+band) can only make a real move slower, so the figure is a lower bound for a
+move that keeps the other DOFs still (one that let them swing could in
+principle borrow force from them).
 """
 import numpy as np
 
@@ -39,8 +41,9 @@ def time_to_rest(z0, accel_least, accel_most, dt=1e-5, t_max=1.0):
     """Seconds of the fastest move from z0 > 0 at rest to 0 at rest, where at
     height z the acceleration can be anything in [accel_least(z), accel_most(z)]
     (m/s^2, up positive); None when the carrier cannot be brought to rest at 0.
-    The braking curve is integrated backwards from (0, 0) under accel_most, the
-    fall forwards from (z0, 0) under accel_least until it crosses that curve."""
+    The braking curve is integrated backwards from (0, 0) under accel_most (z rises
+    along it while v < 0; where v would reach 0 first there is no move), the fall
+    forwards from (z0, 0) under accel_least until it crosses that curve."""
     z, v, t = 0.0, 0.0, 0.0
     curve = [(0.0, 0.0, 0.0)]                     # (z, v, time left to rest) along the braking curve
     while z < z0:
@@ -66,10 +69,13 @@ def time_to_rest(z0, accel_least, accel_most, dt=1e-5, t_max=1.0):
 
 def fastest_vertical_move(plant, current_limit, payload_kg, z0, n_heights=41):
     """time_to_rest for this plant from Z = z0 (m) with this payload, the force range
-    at each height interpolated from n_heights solves between a little below 0 and z0."""
+    at each height interpolated from n_heights solves between a little below 0 and
+    z0; None where no move exists (or the model does not hold)."""
     carrier_kg = derive(dict(plant, payload_mass=0.0))["mass"][0]
     zs = np.linspace(-0.25 * z0, z0, n_heights)
     ranges = np.array([vertical_payload_range(plant, current_limit, z) for z in zs])
+    if np.any(ranges[:, 0] > ranges[:, 1]):
+        return None                  # somewhere the coils cannot even hold the other DOFs still
 
     def accel(column):
         return lambda z: ((carrier_kg + np.interp(z, zs, ranges[:, column])) / (carrier_kg + payload_kg) - 1.0) \

@@ -182,11 +182,14 @@ def test_an_interrupted_campaign_resumes_without_repeating_finished_runs(tmp_pat
 
 
 def test_a_second_campaign_of_the_same_controllers_does_not_warm_the_workers_up_again(tmp_path):
-    """runner.register_warm_up: the warm-up is registered once per client and set
-    of configs (the workers would otherwise compile-check and collect again, ~0.1 s
-    a campaign), and again when the controllers change; the rows are the same."""
+    """runner.register_warm_up: the warm-up is registered once per client for what it
+    compiles (the workers would otherwise set it up again, ~0.1 s a campaign):
+    not again for the same spec or another payload and seeds, again when the
+    controller changes; the rows are the same."""
     from maglevd.campaign.runner import open_client, run_campaign
     spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.05]}}, duration=0.02)
+    heavier = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.1]}, "seeds": 2}, duration=0.02,
+                         name="heavier.yaml")
     other = write_spec(tmp_path, {"grid": {"controller.type": ["pid"]}}, duration=0.02, name="other.yaml")
     client, _ = open_client(None, 1)
     registered = []
@@ -196,7 +199,7 @@ def test_a_second_campaign_of_the_same_controllers_does_not_warm_the_workers_up_
     try:
         client.wait_for_workers(1)
         rows = []
-        for k, path in enumerate((spec, spec, other)):
+        for k, path in enumerate((spec, spec, heavier, other)):
             store = ResultStore(str(tmp_path / f"out{k}"), load_campaign(path))
             run_campaign(load_campaign(path), store, client)
             rows.append(store.rows())

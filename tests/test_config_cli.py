@@ -92,11 +92,13 @@ def test_a_logged_config_from_before_a_key_existed_is_completed_with_what_the_co
     from maglevd.config.loader import complete
     old = defaults()
     del old["controller"]["adaptive"]["hold_when_saturated"]
+    del old["controller"]["observer"]["mass_from_load"]
     del old["plant"]["payload_mass"]
     del old["log"]
     assert defaults()["controller"]["adaptive"]["hold_when_saturated"] is True
     done = complete(old)
     assert done["controller"]["adaptive"]["hold_when_saturated"] is False
+    assert done["controller"]["observer"]["mass_from_load"] is False       # the nominal model, as before
     assert done["plant"]["payload_mass"] == defaults()["plant"]["payload_mass"]
     assert done["log"] == defaults()["log"]
     assert complete(defaults()) == defaults()                 # a complete config is left as it is

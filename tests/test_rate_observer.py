@@ -198,3 +198,29 @@ def test_a_payload_no_longer_makes_the_fast_pids_x_overshoot():
         rows, loop = simulate(config, 0.06)
         overshoot[on] = -rows[:, loop.layout.aux][:, 0].min()          # X starts at +0.55 mm
     assert overshoot[False] > 4e-6 and overshoot[True] < 2e-6, overshoot
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_bumpless_switch_into_the_pid_continues_the_old_command_through_the_mass_scaling(compiled):
+    """pid_kinematic.continue_command: the integrators take the difference between the
+    old controller's command and the PID's, X's divided by the mass ratio, so that
+    the next sample's command -- X's multiplied by the ratio again (mass_scale) --
+    continues the old one instead of jumping by (ratio - 1) x that difference."""
+    from maglevd.controllers import pid_kinematic as pk
+    from maglevd.controllers.registry import make_arrays
+    cont = pk.continue_command if compiled else pk.continue_command.py_func
+    gains, state = make_arrays(load(f"{REPO}/configs/table2.yaml", ["controller.type=pid"]), pk)
+    state[S_OBS + 3 * 2 + 2] = -0.37 * 9.81                        # a payload: ratio 1.37
+    u_new = np.array([0.2, -0.1, 1.5, 0.3, -0.4])                  # the PID's own command, X scaled
+    state[pk.S_U:pk.S_U + 5] = u_new
+    old = np.zeros_like(state)
+    u_old = np.array([0.5, 0.1, 1.0, 0.2, -0.1])
+    old[pk.S_U:pk.S_U + 5] = u_old
+    before = state[pk.S_INTEGRATOR:pk.S_INTEGRATOR + 5].copy()
+    cont(old, np.zeros(5), gains, state, np.zeros(5))
+    grown = state[pk.S_INTEGRATOR:pk.S_INTEGRATOR + 5] - before
+    assert np.allclose(state[pk.S_U:pk.S_U + 5], u_old)
+    assert grown[0] == pytest.approx((u_old[0] - u_new[0]) / 1.37, rel=1e-12)
+    assert np.allclose(grown[1:], (u_old - u_new)[1:], rtol=1e-12)
+    # the next sample: X's unscaled command plus the integrator's growth, scaled again, is the old one
+    assert (u_new[0] / 1.37 + grown[0]) * 1.37 == pytest.approx(u_old[0], rel=1e-12)

@@ -170,3 +170,21 @@ def test_the_figures_refuse_columns_of_different_lengths():
     t, pose, ref, _ = _signals(0)
     with pytest.raises(ValueError, match="pose is"):
         transient_and_effort(t, pose[:-10], ref, pose, pose, defaults(), RATE, slice(3000, 4000))
+
+
+def test_the_chunked_columns_without_a_logged_reference_and_through_reused_buffers():
+    """run_lockstep_columns' NaN columns (controller `none` logs no reference) and
+    the column-major reused buffers across runs of other lengths (long, short, long
+    again) give what the whole runs' rows give."""
+    from maglevd.campaign import run_one
+    from maglevd.config.loader import load
+    from tests.conftest import REPO
+    rate = 10000.0
+    for controller, seconds in (("none", 0.03), ("adaptive", 0.13), ("adaptive", 0.03), ("pid", 0.13)):
+        config = load(f"{REPO}/configs/table2.yaml", [f"controller.type={controller}", f"loop.rate_hz={rate}"])
+        rows, loop = run_one.simulate(config, seconds)
+        cols, _ = run_one.simulate_figure_columns(config, seconds, reuse=True)
+        assert cols.shape == (rows.shape[0], run_one.N_FIGURE_COLUMNS) and cols.flags.f_contiguous
+        expected = run_one.figure_columns(rows, loop)
+        assert np.array_equal(cols, expected, equal_nan=True), controller
+        assert np.isnan(cols[:, run_one.C_REF]).all() == (controller == "none")

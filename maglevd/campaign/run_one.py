@@ -56,11 +56,15 @@ def simulate_figure_columns(config, duration_s, reuse=False):
     loop = _make(config)
     m = max(min(n, CHUNK_SAMPLES), 1)
     chunk = _reused("chunk", m, loop.layout.width) if reuse else np.zeros((m, loop.layout.width))
-    # column-major: each figure reads its columns as contiguous streams (the figures 0.57 -> 0.42 ms a run)
+    # column-major: each figure reads its columns as contiguous streams (the figures 0.59-0.65 -> 0.49-0.50 ms a run)
     cols = _reused("columns", n, N_FIGURE_COLUMNS, column_major=True) if reuse else \
         np.empty((n, N_FIGURE_COLUMNS), order="F")
+    index = _figure_column_index(loop)
+    if index.shape[0] != cols.shape[1] or index.max() >= chunk.shape[1]:    # the kernel has no bounds checks
+        raise ValueError(f"simulate_figure_columns: column index {index.tolist()} does not fit rows of "
+                         f"{chunk.shape[1]} into {cols.shape[1]} columns")
     loop.entry.run_lockstep_columns(loop.card.device, loop.io, loop.ctrl, loop.safety, loop.buf, rate, chunk,
-                                    _figure_column_index(loop), cols)
+                                    index, cols)
     return cols, loop
 
 

@@ -9,7 +9,6 @@ batches shrink towards the end, so the workers finish together; tasks of
 a lost worker are retried (`retries`).  The loop's kernels release the GIL, so a
 running task never starves the worker's heartbeat.
 """
-import hashlib
 import itertools
 import math
 import os
@@ -52,8 +51,13 @@ class WarmUp(WorkerPlugin):
         self.configs = configs                   # one per distinct controller the campaign runs
 
     def key(self):
-        """What this warm-up compiles, for telling an identical one already registered."""
-        return hashlib.sha1(pickle.dumps(self.configs, protocol=pickle.HIGHEST_PROTOCOL)).hexdigest()
+        """What this warm-up compiles (per config the controller, the card backend and
+        the plant's fidelity: the kernels and their entry module), for telling one
+        already registered that would compile the same; a payload, a seed or a gain
+        changes none of it."""
+        from maglevd.controllers.registry import controller_entry
+        return tuple((controller_entry(c).name, c["hal"]["backend"], c["sim"]["substeps"], c["sim"]["magnetics"])
+                     for c in self.configs)
 
     def setup(self, worker):
         import gc
@@ -72,9 +76,10 @@ class WarmUp(WorkerPlugin):
 
 
 def register_warm_up(client, warm_up):
-    """Register the warm-up on the cluster, unless this client registered the same
-    one last (another campaign of the same controllers on a warm cluster: the
-    workers would set it up again, ~0.1 s of the campaign for nothing).  A
+    """Register the warm-up on the cluster, unless this client registered one last
+    that compiles the same (WarmUp.key: another campaign of the same controllers
+    on a warm cluster; the workers would set it up again, ~0.1 s of the campaign
+    for nothing).  A
     worker that joins later gets the registered one from Dask.  Another client's
     warm-up registered in between is not seen: the workers then compile on their
     first task instead, slower but no less correct."""

@@ -8,7 +8,7 @@ from hal.kernel_jit import kernel_jit
 from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES, N_EST, N_LAW, adaptive_law
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.allocation import modal_component
-from maglevd.controllers.rate_observer import load_mass_ratio
+from maglevd.controllers.rate_observer import BIAS_Z, load_mass_ratio
 from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
 
 GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1),
@@ -19,7 +19,7 @@ STATE = COMMON_STATE.extend([("lateral", 6), ("d_ab", 6), ("v_hat", 3), ("d_c", 
 G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the law sees the observer's pose (rate_observer)
 G_MASS_FROM_LOAD = GAINS.offset("mass_from_load")  # 1: X's b_hat on the mass the Z load bias implies; 0 = off
-S_BIAS_Z = S_OBS + 3 * 2 + 2                      # the observer's acceleration bias on Z: (y, y', d) per DOF
+S_BIAS_Z = S_OBS + BIAS_Z                         # the observer's acceleration bias on Z
 # this law's psi soft start where controller.reference_rate.psi is null: faster than the
 # others' 0.15 rad/s, which with its psi disturbance estimate at gamma v5 60 (was 120)
 # takes psi's overshoot from the Table II offsets from 0.033 to 0.019 mrad (true pose) and

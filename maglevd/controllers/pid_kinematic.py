@@ -8,9 +8,10 @@ from hal.kernel_jit import kernel_jit
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import integrates, pid_update
+from maglevd.controllers.rate_observer import load_mass_ratio
 from maglevd.controllers.reference import EXC_DOF, M_GOAL
-from maglevd.controllers.stages import (S_I_CMD, S_OBS, S_REF, S_REF_MOVE, S_U, S_VEL, begin, finish_modal,
-                                        load_feedforward, mass_scale)
+from maglevd.controllers.stages import (G_OBS_MASS, S_I_CMD, S_OBS, S_REF, S_REF_MOVE, S_U, S_VEL, begin,
+                                        finish_modal, load_feedforward, mass_scale)
 
 GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
                              ("bang_level", 5), ("estimated_pose", 1), ("integration_band", 5),
@@ -71,10 +72,13 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
 
 @kernel_jit
 def continue_command(old_state, coil_currents, gains, state, amp_volts):
-    """Bumpless switch: continue the old modal command through the integrators."""
+    """Bumpless switch: continue the old modal command through the integrators (on
+    a DOF whose command mass_scale multiplies by the mass ratio, the integrator
+    takes du / ratio, so the next sample's scaled command continues it too)."""
+    ratio = load_mass_ratio(state[S_OBS:S_OBS + 15])
     for d in range(5):
         du = old_state[S_U + d] - state[S_U + d]
-        state[S_INTEGRATOR + d] += du
+        state[S_INTEGRATOR + d] += du / ratio if gains[G_OBS_MASS + d] != 0.0 else du
         state[S_U + d] += du
     finish_modal(coil_currents, gains, state, amp_volts)
 

@@ -38,6 +38,8 @@ from maglevd.rt.kinematics import modal_from_currents
 N_OBS = 3          # per DOF: pose, rate, acceleration bias
 NOMINAL_GRAVITY = 9.81          # m/s^2, the design model's (paper 000 Table I's g)
 MASS_RATIO_RANGE = (0.5, 2.0)   # load_mass_ratio's clamp
+BIAS_Z = N_OBS * 2 + 2          # est index of Z's acceleration bias (y, y', d per DOF)
+MASS_SCALED_DOFS = (0,)         # X: with observer.mass_from_load, the DOF whose input acts on the learnt mass
 
 
 def discrete_model(a, b, dt):
@@ -90,7 +92,7 @@ def load_mass_ratio(est):
     MASS_RATIO_RANGE).  A point mass at the centre adds mass, not inertia, so it
     slows X and Z; Z's own model stays nominal, its bias being what learns the
     load (within some 20 ms at bias_hz 80).  est: float64[15] as observer_step's."""
-    r = 1.0 - est[3 * 2 + 2] * (1.0 / NOMINAL_GRAVITY)     # as the adaptive law's gain 1/g was: logs still verify
+    r = 1.0 - est[BIAS_Z] * (1.0 / NOMINAL_GRAVITY)     # as the adaptive law's gain 1/g was: logs still verify
     return min(MASS_RATIO_RANGE[1], max(MASS_RATIO_RANGE[0], r))
 
 

@@ -52,7 +52,7 @@ def _fill_common(config, gains, module):
     g("ref_sync")[:] = 1.0 if c["reference_coordinated"] else 0.0
     g("ref_decel")[:] = c["reference_deceleration"]
     if c["rates"] == "observer":
-        from maglevd.controllers.rate_observer import observer_gains
+        from maglevd.controllers.rate_observer import MASS_SCALED_DOFS, observer_gains
         o = c["observer"]
         ad, bd, gain = observer_gains(o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], o["bandwidth_hz"],
                                       o["bias_hz"], 1.0 / config["loop"]["rate_hz"])
@@ -60,7 +60,8 @@ def _fill_common(config, gains, module):
         if o["load_feedforward"]:            # the vertical DOFs, which carry the static load
             g("obs_ff")[2:5] = [1.0 / b for b in o["accel_per_u"][2:5]]
         g("obs_ad")[:], g("obs_bd")[:], g("obs_l")[:] = ad.ravel(), bd.ravel(), gain.ravel()
-        g("obs_mass")[0] = 1.0 if o["mass_from_load"] else 0.0       # X: the DOF a payload's mass slows
+        for d in MASS_SCALED_DOFS:
+            g("obs_mass")[d] = 1.0 if o["mass_from_load"] else 0.0
     if c["allocation"]["enabled"]:
         g("alloc_w")[:] = c["allocation"]["weights"]
     exc = c["excitation"]

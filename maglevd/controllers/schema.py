@@ -55,13 +55,16 @@ SECTIONS = {
                                       "(Z, phi, psi; -d/b added to the modal command), for pid and adaptive alike.  "
                                       "With adaptive, whose v_hat learns the load too, a payload put on dips less "
                                       "but is back in its 10 % band later (README, Headroom)"),
-            "mass_from_load": Param(True, "bool", "", "X's model input on the carrier's mass, not the nominal one: "
-                                    "the nominal mass x (1 - d_hat_Z / g) from the Z bias (rate_observer.load_mass_ratio; "
-                                    "a payload adds mass, not inertia), and the PID's X command scaled by the same ratio, "
-                                    "so its loop sees the plant it was designed on.  From the Table II offsets with 250 g "
-                                    "it takes the fast PID's X overshoot from 6.2 to 1.6 um and the fast adaptive law's "
-                                    "from 3.2 to 1.1 um (empty: 0.6, 0.4; true pose); false: the nominal model",
-                                    absent=False),
+            "mass_from_load": Param(True, "bool", "", "X's model input on the carrier's mass, not the nominal "
+                                    "one: the nominal mass x (1 - d_hat_Z / g) from the Z bias "
+                                    "(rate_observer.load_mass_ratio; a payload "
+                                    "adds mass, not inertia), and the kinematic PID's X command scaled by the same "
+                                    "ratio, so its loop sees the plant it was designed on.  The ratio reads any "
+                                    "static vertical load the coils carry as mass: magnets 20 % weak read as a "
+                                    "heavier carrier and raise X's loop gain by up to that ratio (clamped to "
+                                    "0.5-2).  From the Table II offsets with 250 g it takes the fast PID's X "
+                                    "overshoot from 6.2 to 1.6 um and the fast adaptive law's from 3.2 to 1.1 um "
+                                    "(empty: 0.6, 0.4; true pose); false: the nominal model", absent=False),
             "bias_hz": Param([40.0, 40.0, 80.0, 40.0, 40.0], "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
                              "offsets, model error) follows", length=5, gt=0.0),
             "accel_per_pose": Param(OBSERVER_ACCEL_PER_POSE, "floats", "1/s^2", "model a = k/m per DOF "
@@ -177,7 +180,8 @@ SECTIONS = {
             "mass_from_load": Param(True, "bool", "", "X's b_hat (the carrier's mass) scaled by the mass the "
                                     "static load on Z implies, 1 - d_hat_Z / g from the observer's bias (with "
                                     "controller.rates: observer; adaptive.mass_ratio).  From the Table II offsets "
-                                    "with 250 g it takes X's overshoot from 0.013 to 0.004 mm (empty: 0.003); "
+                                    "with 250 g it takes X's overshoot from 0.0078 to 0.0029 mm (empty: 0.0022; "
+                                    "observer.mass_from_load on); "
                                     "false: the paper's law", absent=False),
             "estimated_pose": Param(False, "bool", "", "the law works on the observer's pose (its errors and its "
                                     "model terms) instead of the measured one, with controller.rates: observer.  "
