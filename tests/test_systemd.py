@@ -137,7 +137,8 @@ def test_the_installed_unit_runs_levitating_and_stops_with_its_log_complete(inst
     assert show["ActiveState"] == "active" and "running at 10000 Hz" in show["StatusText"], show
     assert "running at 10000 Hz" in sd.run("systemctl", "status", "maglevd", "--no-pager", check=False).stdout
     time.sleep(2.0)
-    assert sd.status()["state"] == "running"                      # levitating: no fault
+    st = sd.status()
+    assert st["state"] == "running", (st, sd.journal()[-3000:])    # levitating: no fault (else: which, and why)
     sd.run("systemctl", "stop", "maglevd", timeout=60)
     assert sd.show("ActiveState")["ActiveState"] in ("inactive", "deactivating")
     logs = sorted(p for p in (sd.d / "up_var" / "log" / "maglevd").glob("maglevd*.mcap"))
