@@ -17,24 +17,15 @@ principle borrow force from them).
 import numpy as np
 
 from sim_plant.build import derive
-from sim_plant.static_load import holding_currents
+from sim_plant.static_load import payload_range
 
 GRAVITY = 9.81          # m/s^2
 
 
 def vertical_payload_range(plant, current_limit, z):
-    """(least, most) payload kg the coils can hold still at height z (m, the
-    other DOFs at 0) with every coil within current_limit (A): negative is a
-    net pull.  The vertical force range is (carrier mass + that) x g."""
-    limit = np.asarray(current_limit, dtype=float)
-    pose = [0.0, 0.0, z, 0.0, 0.0]
-    i0 = holding_currents(plant, 0.0, pose)
-    di = holding_currents(plant, 1.0, pose) - i0
-    lo, hi = -np.inf, np.inf
-    for k in np.flatnonzero(di):
-        a, b = (-limit[k] - i0[k]) / di[k], (limit[k] - i0[k]) / di[k]
-        lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
-    return lo, hi
+    """(least, most) payload kg the coils can hold still at height z (m, the other
+    DOFs at 0): static_load.payload_range there."""
+    return payload_range(plant, current_limit, [0.0, 0.0, z, 0.0, 0.0])
 
 
 def time_to_rest(z0, accel_least, accel_most, dt=1e-5, t_max=1.0):

@@ -90,17 +90,34 @@ def payload_capacity(plant, current_limit, pose=None):
     of a bisection (a campaign report asks it of every run; tests/test_campaign.py
     checks it against the bisection)."""
     limit = np.asarray(current_limit, dtype=float)
-    i0 = holding_currents(plant, 0.0, pose)
-    di = holding_currents(plant, 1.0, pose) - i0
+    i0, _, most, coil = _payload_bounds(plant, limit, pose)
     if np.any(np.abs(i0) > limit):
         return 0.0, _limiting(i0, limit)
-    best, coil = math.inf, None
+    return most, coil
+
+
+def payload_range(plant, current_limit, pose=None):
+    """(least, most) payload kg the coils can hold still at the pose (None: nominal),
+    every coil within current_limit (A); negative is a net pull.  The carrier's
+    vertical force range there is (its mass + that) x g (sim_plant.fastest_move)."""
+    _, least, most, _ = _payload_bounds(plant, np.asarray(current_limit, dtype=float), pose)
+    return least, most
+
+
+def _payload_bounds(plant, limit, pose):
+    """(holding currents empty, least kg, most kg, the coil that sets the most): each
+    coil's |i0 + m di| <= limit bounds m on both sides (holding currents affine in m)."""
+    i0 = holding_currents(plant, 0.0, pose)
+    di = holding_currents(plant, 1.0, pose) - i0
+    least, most, coil = -math.inf, math.inf, None
     for k in range(L.N_COIL):
         if di[k] != 0.0:
-            m = ((limit[k] if di[k] > 0 else -limit[k]) - i0[k]) / di[k]
-            if m < best:
-                best, coil = m, L.COIL_NAMES[k]
-    return best, coil
+            up = ((limit[k] if di[k] > 0 else -limit[k]) - i0[k]) / di[k]
+            down = ((-limit[k] if di[k] > 0 else limit[k]) - i0[k]) / di[k]
+            least = max(least, down)
+            if up < most:
+                most, coil = up, L.COIL_NAMES[k]
+    return i0, least, most, coil
 
 
 def reachable_currents(plant, current_limit):

@@ -79,10 +79,9 @@ def register_warm_up(client, warm_up):
     """Register the warm-up on the cluster, unless this client registered one last
     that compiles the same (WarmUp.key: another campaign of the same controllers
     on a warm cluster; the workers would set it up again, ~0.1 s of the campaign
-    for nothing).  A
-    worker that joins later gets the registered one from Dask.  Another client's
-    warm-up registered in between is not seen: the workers then compile on their
-    first task instead, slower but no less correct."""
+    for nothing).  A worker that joins later gets the registered one from Dask.
+    Another client's warm-up registered in between is not seen: the workers then
+    compile on their first task instead, slower but no less correct."""
     key = warm_up.key()
     if getattr(client, "maglevd_warm_up", None) != key:
         client.register_plugin(warm_up)
