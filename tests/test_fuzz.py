@@ -6,7 +6,7 @@ import os
 import msgpack
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from maglevd.config.loader import ConfigError, apply_override, defaults, load, parse_override
@@ -33,6 +33,7 @@ def _nested(key, value):
 
 @FUZZ
 @given(st.sampled_from(known_keys), values)
+@example(key="sim.events", value=[{"": None, "0E0": None}])    # YAML reads 0E0 as a float: keys of two types
 def test_config_files_either_load_or_name_what_is_wrong(tmp_path, key, value):
     path = tmp_path / "fuzz.yaml"
     try:

@@ -99,7 +99,7 @@ def _check_events(key, v, source):
                               f"got {ev!r}")
         extra = set(ev) - {"t", "kind", "channel", "value", "duration"}
         if extra:
-            raise ConfigError(f"{source}: {where}: unknown key '{sorted(extra)[0]}'")
+            raise ConfigError(f"{source}: {where}: unknown key '{sorted(extra, key=str)[0]}'")
         if ev.get("kind") not in EVENT_KINDS:
             raise ConfigError(f"{source}: {where}.kind: expected one of {sorted(EVENT_KINDS)}, got {ev.get('kind')!r}")
         for field in ("t", "value"):
