@@ -18,6 +18,9 @@ controller:
   observer:
     pose: estimated
     bandwidth_hz: [100, 100, 100, 100, 100]
+    # the payload unknown at the release: the load learnt within a few ms, before X moves
+    # (with 250 g the X overshoot from the Table II offsets: PID 1.6 -> 1.0 um, adaptive 1.1 -> 0.6)
+    initial_load_std: 5.0
   pid:
     kinematic:
       kp: [19390, 3036, 7.5753e+05, 36124, 76845]

@@ -8,32 +8,117 @@ from maglevd.config.loader import defaults, load
 from maglevd.controllers import adaptive
 from maglevd.controllers.adaptive_law import EST_DB, N_EST
 from maglevd.controllers.layout import COMMON_STATE
-from maglevd.controllers.rate_observer import discrete_model, observer_gains, observer_step
+from maglevd.controllers.rate_observer import (N_COV, START_TOLERANCE, discrete_model, observer_gains, observer_step,
+                                               startup_gains)
 from tests.conftest import REPO, run_rows
 
 S_VEL, S_OBS = COMMON_STATE.offset("vel"), COMMON_STATE.offset("obs")
 
 
-def gains_for(config):
+def _design(config):
     o = config["controller"]["observer"]
-    return observer_gains(o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], o["bandwidth_hz"], o["bias_hz"],
-                          1.0 / config["loop"]["rate_hz"])
+    return (o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], o["bandwidth_hz"], o["bias_hz"],
+            1.0 / config["loop"]["rate_hz"])
 
 
-def test_compiled_and_plain_python_give_the_same_numbers():
-    ad, bd, gain = (a.ravel() for a in gains_for(defaults()))
+def gains_for(config):
+    return observer_gains(*_design(config))
+
+
+def steady_from_the_start():
+    """observer_step's start-up arguments for a filter on its steady-state gain throughout."""
+    return np.zeros(3), np.zeros(N_COV), np.zeros(N_COV)
+
+
+@pytest.mark.parametrize("load_std", [0.0, 5.0])
+def test_compiled_and_plain_python_give_the_same_numbers(load_std):
+    design = _design(defaults())
+    ad, bd, gain = (a.ravel() for a in observer_gains(*design))
+    noise, p0 = startup_gains(*design, load_std)
     out = []
     for fn in (observer_step, observer_step.py_func):
         rng = np.random.default_rng(3)
-        est, rates = np.zeros(15), np.zeros(5)
+        est, rates, cov = np.zeros(15), np.zeros(5), np.zeros(N_COV)
         trace = []
         for k in range(200):
             pose, currents = rng.normal(size=5) * 1e-5, rng.normal(size=5) * 0.1
-            fn(pose, currents, ad, bd, gain, np.array([1.0, 0, 0, 0, 0]), est, rates, k > 0)
-            trace.append(np.concatenate([est, rates]))
+            fn(pose, currents, ad, bd, gain, np.array([1.0, 0, 0, 0, 0]), est, rates, k > 0, noise, p0, cov)
+            trace.append(np.concatenate([est, rates, cov]))
         out.append(np.array(trace))
     assert np.array_equal(out[0], out[1])
-    assert np.abs(out[0][:, 15:]).max() > 0
+    assert np.abs(out[0][:, 15:20]).max() > 0
+    assert (out[0][-1, -1] != 0.0) == (load_std > 0)         # 200 samples in, the start-up still runs
+
+
+def _run_filter(load_std, n, seed=5):
+    """est and cov after each of n samples of the default design's filter on noisy
+    poses and currents, Z starting uncertain by load_std on its bias."""
+    design = _design(defaults())
+    ad, bd, gain = (a.ravel() for a in observer_gains(*design))
+    noise, p0 = startup_gains(*design, load_std)
+    rng = np.random.default_rng(seed)
+    est, rates, cov = np.zeros(15), np.zeros(5), np.zeros(N_COV)
+    ests, covs = [], []
+    for k in range(n):
+        pose, currents = rng.normal(size=5) * 3e-7, rng.normal(size=5) * 0.05
+        observer_step(pose, currents, ad, bd, gain, np.zeros(5), est, rates, k > 0, noise, p0, cov)
+        ests.append(est.copy())
+        covs.append(cov.copy())
+    return np.array(ests), np.array(covs), (ad, gain, noise, p0)
+
+
+def test_the_start_up_gain_is_the_kalman_filters_own_and_ends_on_the_steady_state_one():
+    """With a start-up covariance on Z's bias, Z's covariance follows the Riccati
+    recursion of the full 3x3 filter (NumPy, here), its gain falls to the steady-state
+    one, and within START_TOLERANCE of it the start-up ends (the covariance zeroed);
+    the other DOFs' estimates are those of a filter that never started uncertain."""
+    n = 1200
+    ests, covs, (ad, gain, noise, p0) = _run_filter(5.0, n)
+    a = ad[18:27].reshape(3, 3)
+    r, qa, qd = noise
+    p = np.zeros((3, 3))
+    p[np.triu_indices(3)] = p0
+    p = p + np.triu(p, 1).T
+    assert p[2, 2] == pytest.approx(25.0, rel=1e-3)
+    gains = []
+    for k in range(1, 400):
+        pm = a @ p @ a.T + np.diag([0.0, qa, qd])
+        kk = pm[:, 0] / (pm[0, 0] + r)
+        p = pm - np.outer(kk, pm[0])
+        gains.append(kk)
+        assert covs[k] == pytest.approx(p[np.triu_indices(3)], rel=1e-9, abs=1e-30)
+    assert gains[10][2] > 50 * gain[8]                       # at first the bias is learnt far faster
+    ended = int(np.argmax(covs[:, 0] == 0.0))
+    assert 300 < ended < n - 1 and np.all(covs[ended:] == 0.0) and np.all(covs[:ended, 0] > 0.0)
+    assert np.all(np.abs(gains[-1] - gain[6:9]) < 0.02 * np.abs(gain[6:9]))   # 20 ms in: nearly steady
+    steady, steady_covs, _ = _run_filter(0.0, n)
+    assert np.all(steady_covs == 0.0)
+    others = [i for i in range(15) if i // 3 != 2]
+    assert np.array_equal(ests[:, others], steady[:, others])
+
+
+def test_the_bias_takes_up_the_release_within_a_millisecond_when_the_filter_starts_uncertain():
+    """From the Table II offsets with 250 g (the fast PID, configs/pid_fast.yaml, which
+    sets initial_load_std), Z's bias holds over 30 % of its final value (the payload's)
+    2 ms after the release; on the steady-state gain from the start under 10 %.  Not
+    all of it: at +0.45 mm the linear model also misses part of the magnets' force,
+    which the bias takes up until Z comes down."""
+    from maglevd.campaign.run_one import simulate
+    from maglevd.config.loader import apply_override, read_yaml
+    with open(f"{REPO}/configs/pid_fast.yaml") as f:
+        fast = read_yaml(f.read())["controller"]
+    assert fast["observer"]["initial_load_std"] > 0
+    share = {}
+    for std in (fast["observer"]["initial_load_std"], 0.0):
+        config = load(f"{REPO}/configs/table2.yaml", ["plant.payload_mass=0.25"])
+        apply_override(config, "controller", fast, "pid_fast.yaml")
+        config["controller"]["observer"]["initial_load_std"] = std
+        rows, loop = simulate(config, 0.1)
+        bias = rows[:, loop.layout.ctrl][:, loop.logged[0].offset + S_OBS + 3 * 2 + 2]
+        final = bias[-200:].mean()
+        assert final == pytest.approx(-0.25 / 0.675 * 9.81, rel=0.05)       # the payload's, on 0.675 kg
+        share[std > 0] = bias[int(0.002 * config["loop"]["rate_hz"])] / final
+    assert share[True] > 0.3 > 0.1 > share[False], share
 
 
 def test_the_design_is_solved_once_per_arguments_and_each_caller_gets_its_own_arrays():
@@ -152,7 +237,8 @@ def test_with_mass_from_load_x_is_predicted_on_the_mass_the_z_bias_implies(compi
         for bias in (0.0, -0.37 * 9.81):
             est, rates = np.zeros(15), np.zeros(5)
             est[3 * 2 + 2] = bias
-            step_fn(np.zeros(5), currents, ad, bd, no_gain, np.array([flag, 0, 0, 0, 0]), est, rates, True)
+            step_fn(np.zeros(5), currents, ad, bd, no_gain, np.array([flag, 0, 0, 0, 0]), est, rates, True,
+                    *steady_from_the_start())
             out[flag, bias] = est.copy()
     loaded = -0.37 * 9.81
     assert out[1.0, 0.0][1] == out[0.0, 0.0][1] != 0.0                   # no load: the nominal model

@@ -14,8 +14,8 @@ from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin,
 GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1),
                              ("mass_from_load", 1)])
 # the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
-# (d_ab: the D_A then the D_B diagonal; one message carries at most 15 fields)
-STATE = COMMON_STATE.extend([("lateral", 6), ("d_ab", 6), ("v_hat", 3), ("d_c", 12), ("s", 5)])
+# (vertical: the D_A and D_B diagonals, then v_hat3..5; one message carries at most 15 fields)
+STATE = COMMON_STATE.extend([("lateral", 6), ("vertical", 9), ("d_c", 12), ("s", 5)])
 G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the law sees the observer's pose (rate_observer)
 G_MASS_FROM_LOAD = GAINS.offset("mass_from_load")  # 1: X's b_hat on the mass the Z load bias implies; 0 = off

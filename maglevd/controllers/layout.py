@@ -21,6 +21,8 @@ COMMON_GAINS = ArrayLayout([
     ("obs_ad", 45),             # observer: discrete model per DOF (3x3, row-major)
     ("obs_bd", 15),             # observer: input column per DOF (per measured modal A)
     ("obs_l", 15),              # observer: steady-state Kalman gain per DOF
+    ("obs_noise_z", 3),         # observer: Z's pose noise variance r and process noise q_a, q_d per sample
+    ("obs_p0_z", 6),            # observer: Z's start-up covariance (upper triangle); 0: steady-state from the start
     ("obs_ff", 5),              # observer: load feedforward -d/b per DOF, 1/b (modal A per m/s^2); 0 = off
     ("obs_mass", 5),            # 1: the observer's input on this DOF, and the PID's command, on the carrier's mass
     ("alloc_w", 5),             # allocation weights per modal DOF; all 0 = clip each coil alone (allocation)
@@ -36,5 +38,6 @@ COMMON_STATE = ArrayLayout([
     ("cur_int", 5),             # current loop integrators (V)
     ("started", 1),             # 1 once the filters are initialised
     ("obs", 15),                # observer estimates per DOF: pose, rate, acceleration bias
+    ("obs_cov_z", 6),           # observer: Z's covariance (upper triangle) while it starts; 0 after
     ("ref_move", 11),           # the reference's move under way: start (5), goal (5), elapsed s (reference.M_*)
 ])

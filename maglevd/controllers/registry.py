@@ -52,10 +52,12 @@ def _fill_common(config, gains, module):
     g("ref_sync")[:] = 1.0 if c["reference_coordinated"] else 0.0
     g("ref_decel")[:] = c["reference_deceleration"]
     if c["rates"] == "observer":
-        from maglevd.controllers.rate_observer import MASS_SCALED_DOFS, observer_gains
+        from maglevd.controllers.rate_observer import MASS_SCALED_DOFS, observer_gains, startup_gains
         o = c["observer"]
-        ad, bd, gain = observer_gains(o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], o["bandwidth_hz"],
-                                      o["bias_hz"], 1.0 / config["loop"]["rate_hz"])
+        design = (o["accel_per_pose"], o["accel_per_u"], o["pose_noise"], o["bandwidth_hz"], o["bias_hz"],
+                  1.0 / config["loop"]["rate_hz"])
+        ad, bd, gain = observer_gains(*design)
+        g("obs_noise_z")[:], g("obs_p0_z")[:] = startup_gains(*design, o["initial_load_std"])
         g("rates")[:] = 1.0
         if o["load_feedforward"]:            # the vertical DOFs, which carry the static load
             g("obs_ff")[2:5] = [1.0 / b for b in o["accel_per_u"][2:5]]

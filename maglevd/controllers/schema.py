@@ -64,9 +64,23 @@ SECTIONS = {
                                     "heavier carrier and raise X's loop gain by up to that ratio (clamped to "
                                     "0.5-2).  From the Table II offsets with 250 g it takes the fast PID's X "
                                     "overshoot from 6.2 to 1.6 um and the fast adaptive law's from 3.2 to 1.1 um "
+                                    "(1.0 and 0.6 with initial_load_std, as the fast designs set it) "
                                     "(empty: 0.6, 0.4; true pose); false: the nominal model", absent=False),
             "bias_hz": Param([40.0, 40.0, 80.0, 40.0, 40.0], "floats", "Hz", "how fast the acceleration-bias estimate (payload, "
                              "offsets, model error) follows", length=5, gt=0.0),
+            "initial_load_std": Param(0.0, "float", "m/s^2", "what the filter does not know of Z's acceleration "
+                                      "bias at the release, the payload (5 m/s^2 is about 0.35 kg on this "
+                                      "carrier).  Z's filter starts from its steady-state covariance with this "
+                                      "variance added on the bias, so its gain is the time-varying Kalman gain, "
+                                      "high at first and back on the steady-state one within some 30 ms "
+                                      "(rate_observer.observer_step).  From the Table II offsets with 250 g the "
+                                      "bias then holds half the payload's within 1 ms (the rest of what it takes "
+                                      "up there is the linear model's error at +0.45 mm), against 2 %; the fast "
+                                      "designs set it, and their X overshoot with 250 g falls by a third to a "
+                                      "half (X's mass from the load is nearer the truth while X moves).  0: the "
+                                      "steady-state gain from the first sample (the default designs: there it "
+                                      "slowed the adaptive law's 0.35 kg Z from 0.061 to 0.086 s)",
+                                      min=0.0, absent=0.0),
             "accel_per_pose": Param(OBSERVER_ACCEL_PER_POSE, "floats", "1/s^2", "model a = k/m per DOF "
                                     "(design_gains.py)", length=5),
             "accel_per_u": Param(OBSERVER_ACCEL_PER_U, "floats", "per modal A", "model b = g/m per DOF "

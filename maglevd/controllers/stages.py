@@ -13,7 +13,7 @@ from maglevd.controllers.allocation import allocate
 from maglevd.controllers.current_loop import current_loops
 from maglevd.controllers.layout import COMMON_GAINS as G
 from maglevd.controllers.layout import COMMON_STATE as S
-from maglevd.controllers.rate_observer import load_mass_ratio, observer_step
+from maglevd.controllers.rate_observer import N_COV, load_mass_ratio, observer_step
 from maglevd.controllers.reference import N_MOVE, reference
 from maglevd.controllers.velocity_filter import velocity_step
 from maglevd.rt.kinematics import currents_from_modal
@@ -25,9 +25,10 @@ G_REF_RATE, G_REF_SYNC, G_REF_DECEL = G.offset("ref_rate"), G.offset("ref_sync")
 G_RATES = G.offset("rates")
 G_OBS_AD, G_OBS_BD, G_OBS_L = G.offset("obs_ad"), G.offset("obs_bd"), G.offset("obs_l")
 G_ALLOC_W, G_OBS_FF, G_OBS_MASS = G.offset("alloc_w"), G.offset("obs_ff"), G.offset("obs_mass")
+G_OBS_NOISE_Z, G_OBS_P0_Z = G.offset("obs_noise_z"), G.offset("obs_p0_z")
 S_POSE_F, S_VEL, S_REF, S_U = S.offset("pose_f"), S.offset("vel"), S.offset("ref"), S.offset("u")
 S_I_CMD, S_CUR_INT, S_STARTED = S.offset("i_cmd"), S.offset("cur_int"), S.offset("started")
-S_OBS, S_REF_MOVE = S.offset("obs"), S.offset("ref_move")
+S_OBS, S_OBS_COV_Z, S_REF_MOVE = S.offset("obs"), S.offset("obs_cov_z"), S.offset("ref_move")
 
 
 @kernel_jit
@@ -41,7 +42,8 @@ def begin(t, pose, coil_currents, gains, state):
     if gains[G_RATES] == 1.0:
         observer_step(pose, coil_currents, gains[G_OBS_AD:G_OBS_AD + 45], gains[G_OBS_BD:G_OBS_BD + 15],
                       gains[G_OBS_L:G_OBS_L + 15], gains[G_OBS_MASS:G_OBS_MASS + 5], state[S_OBS:S_OBS + 15],
-                      state[S_VEL:S_VEL + 5], started)
+                      state[S_VEL:S_VEL + 5], started, gains[G_OBS_NOISE_Z:G_OBS_NOISE_Z + 3],
+                      gains[G_OBS_P0_Z:G_OBS_P0_Z + N_COV], state[S_OBS_COV_Z:S_OBS_COV_Z + N_COV])
     else:
         velocity_step(pose, gains[G_VEL_W], gains[G_VEL_ZETA], gains[G_DT], state, S_POSE_F, S_VEL, started)
     state[S_STARTED] = 1.0
