@@ -18,7 +18,7 @@ controller:
   observer:
     pose: estimated
     bandwidth_hz: [100, 100, 100, 100, 100]
-    # the payload unknown at the release: the load learnt within a few ms, before X moves
+    # the payload unknown at the release: Z's bias takes up about half of it within 1 ms (README)
     # (with 250 g the X overshoot from the Table II offsets: PID 1.6 -> 1.0 um, adaptive 1.1 -> 0.6)
     initial_load_std: 5.0
   pid:

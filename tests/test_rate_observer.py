@@ -8,8 +8,7 @@ from maglevd.config.loader import defaults, load
 from maglevd.controllers import adaptive
 from maglevd.controllers.adaptive_law import EST_DB, N_EST
 from maglevd.controllers.layout import COMMON_STATE
-from maglevd.controllers.rate_observer import (N_COV, START_TOLERANCE, discrete_model, observer_gains, observer_step,
-                                               startup_gains)
+from maglevd.controllers.rate_observer import N_COV, discrete_model, observer_gains, observer_step, startup_gains
 from tests.conftest import REPO, run_rows
 
 S_VEL, S_OBS = COMMON_STATE.offset("vel"), COMMON_STATE.offset("obs")

@@ -44,11 +44,11 @@ from maglevd.rt.kinematics import modal_from_currents
 N_OBS = 3          # per DOF: pose, rate, acceleration bias
 NOMINAL_GRAVITY = 9.81          # m/s^2, the design model's (paper 000 Table I's g)
 MASS_RATIO_RANGE = (0.5, 2.0)   # load_mass_ratio's clamp
-BIAS_Z = N_OBS * 2 + 2          # est index of Z's acceleration bias (y, y', d per DOF)
+Z = 2                           # the DOF whose bias carries the load (and that can start uncertain about it)
+BIAS_Z = N_OBS * Z + 2          # est index of Z's acceleration bias (y, y', d per DOF)
 MASS_SCALED_DOFS = (0,)         # X: with observer.mass_from_load, the DOF whose input acts on the learnt mass
-START_TOLERANCE = 1e-3         # the start-up gains end within this fraction of the steady-state ones
-N_COV = 6                      # observer_step's cov: Z's covariance, upper triangle (p00 p01 p02 p11 p12 p22)
-Z = 2                          # the DOF that starts uncertain (its bias carries the load)
+START_TOLERANCE = 1e-3          # the start-up gains end within this fraction of the steady-state ones
+N_COV = 6                       # observer_step's cov: Z's covariance, upper triangle (p00 p01 p02 p11 p12 p22)
 
 
 def discrete_model(a, b, dt):
@@ -70,10 +70,10 @@ def _process_noise(pose_noise, bandwidth_hz, bias_hz, dt):
     return r, np.diag([0.0, r * dt * wo ** 4 * dt, r * dt * wd ** 6 * dt])
 
 
-def _steady_state(ad, pose_noise, bandwidth_hz, bias_hz, dt):
-    """(L, P) of one DOF: the steady-state gain and the covariance after a correction."""
+def _steady_state(ad, r, q):
+    """(L, P) of one DOF with pose noise variance r and process noise q (_process_noise):
+    the steady-state gain and the covariance after a correction."""
     from scipy.linalg import solve_discrete_are
-    r, q = _process_noise(pose_noise, bandwidth_hz, bias_hz, dt)
     c = np.array([[1.0, 0.0, 0.0]])
     p = solve_discrete_are(ad.T, c.T, q, np.array([[r]]))          # before the correction
     gain = (p @ c.T / (c @ p @ c.T + r)).ravel()
@@ -116,9 +116,9 @@ def _observer_design(key):
     for j in range(5):
         a_d, b_d = discrete_model(accel_per_pose[j], accel_per_u[j], dt)
         ad[j], bd[j] = a_d.ravel(), b_d
-        gain[j], p = _steady_state(a_d, pose_noise[j], bandwidth_hz[j], bias_hz[j], dt)
-        p_ss[j] = p.ravel()
         r, q = _process_noise(pose_noise[j], bandwidth_hz[j], bias_hz[j], dt)
+        gain[j], p = _steady_state(a_d, r, q)
+        p_ss[j] = p.ravel()
         noise[j] = (r, q[1, 1], q[2, 2])
     return ad, bd, gain, noise, p_ss
 

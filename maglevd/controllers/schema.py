@@ -75,7 +75,7 @@ SECTIONS = {
                                       "high at first and back on the steady-state one within some 30 ms "
                                       "(rate_observer.observer_step).  From the Table II offsets with 250 g the "
                                       "bias then holds half the payload's within 1 ms (the rest of what it takes "
-                                      "up there is the linear model's error at +0.45 mm), against 2 %; the fast "
+                                      "up there is the linear model's error at +0.45 mm), against 0.6 %; the fast "
                                       "designs set it, and their X overshoot with 250 g falls by a third to a "
                                       "half (X's mass from the load is nearer the truth while X moves).  0: the "
                                       "steady-state gain from the first sample (the default designs: there it "
