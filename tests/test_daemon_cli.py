@@ -190,6 +190,39 @@ def test_watchdog_is_withheld_while_the_loop_stalls(daemon_env, tmp_path):
     assert len(after) >= 3
 
 
+def test_the_watchdog_is_fed_while_the_daemon_shuts_down(daemon_env, tmp_path):
+    """After the loop has ended the daemon still closes its threads and its log (on a
+    slow host over a second), and systemd's watchdog keeps running until the process
+    exits (a unit stopped that way ended as Result=watchdog, tests/test_systemd.py):
+    pings go on after STOPPING=1, the last within 1.5 s of the exit, under the unit's
+    WatchdogSec=2 (what is left is the interpreter's own teardown)."""
+    env = daemon_env
+    sock_path = str(tmp_path / "notify.sock")
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    sock.bind(sock_path)
+    sock.settimeout(0.01)
+    e = dict(env["env"], NOTIFY_SOCKET=sock_path, WATCHDOG_USEC="40000")        # ping every 20 ms
+    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", env["config"], "--log",
+                             env["log"], "--duration", "2"], env=e, cwd=REPO, stderr=subprocess.PIPE, text=True)
+    got = []
+    try:
+        deadline = time.monotonic() + 150
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                got.append((time.monotonic(), sock.recv(4096).decode()))
+            except socket.timeout:
+                pass
+        exited = time.monotonic()
+    finally:
+        proc.wait(timeout=60)
+        sock.close()
+    assert proc.returncode == 0, proc.stderr.read()
+    stopping = next(t for t, m in got if "STOPPING=1" in m)
+    pings = [t for t, m in got if m.strip() == "WATCHDOG=1"]
+    assert pings[-1] > stopping, (exited - stopping, exited - pings[-1])
+    assert exited - pings[-1] < 1.5, (exited - stopping, exited - pings[-1])
+
+
 def _wait_running(env, timeout=120):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -140,7 +140,8 @@ def test_the_installed_unit_runs_levitating_and_stops_with_its_log_complete(inst
     st = sd.status()
     assert st["state"] == "running", (st, sd.journal()[-3000:])    # levitating: no fault (else: which, and why)
     sd.run("systemctl", "stop", "maglevd", timeout=60)
-    assert sd.show("ActiveState")["ActiveState"] in ("inactive", "deactivating")
+    state = sd.show("ActiveState", "Result", "ExecMainStatus")
+    assert state["ActiveState"] in ("inactive", "deactivating"), (state, sd.journal()[-3000:])  # else: why
     logs = sorted(p for p in (sd.d / "up_var" / "log" / "maglevd").glob("maglevd*.mcap"))
     assert logs, "no log in /var/log/maglevd"
     from maglevd.log.reader import Log

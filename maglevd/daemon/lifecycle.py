@@ -45,6 +45,11 @@ EXIT_STOPPED, EXIT_FAULT = 0, 3
 GIL_SWITCH_S = 0.0002
 PARK_TOLERANCE_M = 20e-6        # the pose is on the stop within this
 PARK_SETTLE_S = 0.1             # held there this long before 0 V
+# systemd's watchdog runs until the process exits, and closing the threads and the log
+# after the loop, then the interpreter's teardown, took 0.5-1.1 s here (a unit stopped
+# during that ended Result=watchdog): the watchdog is fed through the shutdown for at
+# most this long (under the unit's TimeoutStopSec=20, which catches a hung one)
+SHUTDOWN_FEED_S = 15.0
 
 
 def say(message):
@@ -74,6 +79,7 @@ class Daemon:
         self._park = None
         self._restore_throttling = None
         self.loop_error = None
+        self._shutdown_since = None     # monotonic s when the loop had ended (_start_watchdog)
         d = config["daemon"]
         self.runtime_dir = runtime_dir.ensure_private(runtime_dir.resolve(d["runtime_dir"]))
         self.control_endpoint = runtime_dir.control_endpoint(self.runtime_dir, d["control_endpoint"])
@@ -279,13 +285,16 @@ class Daemon:
     def _start_watchdog(self):
         """WATCHDOG=1 only while the loop's heartbeat moves: a stalled loop is killed
         by systemd (and restarted), a faulted loop that still cycles is not (its
-        outputs are safe and it waits for a reset)."""
+        outputs are safe and it waits for a reset).  Once the loop has ended, for
+        SHUTDOWN_FEED_S while the daemon shuts down."""
         interval = watchdog_interval_s()
         if not interval:
             return None
         last = [-1]
 
         def fresh():
+            if self._shutdown_since is not None:
+                return time.monotonic() - self._shutdown_since < SHUTDOWN_FEED_S
             now = int(self.status[sh.CYCLES])
             ok = now != last[0] and int(self.status[sh.STATE]) in (sh.RUNNING, sh.FAULT)
             last[0] = now
@@ -359,12 +368,14 @@ class Daemon:
                     self.drain.event("auto_reset", {"cleared": fault, "ok": reply.get("ok"),
                                                     "error": reply.get("error")})
                     auto.done()
+            self._shutdown_since = time.monotonic()
             self.notifier.stopping()          # (again, if a stop request already said so)
-            if pinger:
-                pinger.stop()
             faulted = int(self.loop.safety[1][S_LATCH]) != 0
             self.final_fault = faults.describe(self.loop.safety[1])
             self._shut_down()
+            if pinger:
+                pinger.stop()
+                self.notifier.watchdog()      # the interpreter's teardown (0.4-0.8 s measured) gets a whole WatchdogSec
             return EXIT_FAULT if faulted else EXIT_STOPPED
         finally:
             restored = rt_host.restore_throttling(self._restore_throttling)
