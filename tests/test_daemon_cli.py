@@ -153,20 +153,18 @@ def test_bad_config_refused_before_the_daemon_starts(daemon_env, tmp_path):
     assert r.returncode == 2 and "allow_remote" in r.stderr
 
 
-def test_watchdog_is_withheld_while_the_loop_stalls(daemon_env, tmp_path):
-    env = daemon_env
+def _run_notified(env, tmp_path, config, duration_s, watchdog_usec):
+    """`maglevd run` with a real sd_notify datagram socket and WATCHDOG_USEC; returns
+    ((monotonic time, message) for every datagram, the monotonic time the process
+    was seen to have exited)."""
     sock_path = str(tmp_path / "notify.sock")
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
     sock.bind(sock_path)
-    sock.settimeout(0.05)
-    cfg = yaml.safe_load(open(env["config"]))
-    cfg["sim"] = {"events": [{"t": 1.0, "kind": "card_hang", "value": 1.5}]}   # the card stops answering
-    path = tmp_path / "hang.yaml"
-    path.write_text(yaml.safe_dump(cfg))
-    e = dict(env["env"], NOTIFY_SOCKET=sock_path, WATCHDOG_USEC="100000")       # ping every 50 ms
-    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", str(path), "--log", env["log"],
-                             "--duration", "4"], env=e, cwd=REPO, stderr=subprocess.PIPE, text=True)
-    got = []                                   # (monotonic time, message)
+    sock.settimeout(0.01)
+    e = dict(env["env"], NOTIFY_SOCKET=sock_path, WATCHDOG_USEC=str(watchdog_usec))
+    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", str(config), "--log", env["log"],
+                             "--duration", str(duration_s)], env=e, cwd=REPO, stderr=subprocess.PIPE, text=True)
+    got = []
     try:
         deadline = time.monotonic() + 150
         while time.monotonic() < deadline and proc.poll() is None:
@@ -174,10 +172,21 @@ def test_watchdog_is_withheld_while_the_loop_stalls(daemon_env, tmp_path):
                 got.append((time.monotonic(), sock.recv(4096).decode()))
             except socket.timeout:
                 pass
+        exited = time.monotonic()
     finally:
         proc.wait(timeout=60)
         sock.close()
     assert proc.returncode == 0, proc.stderr.read()
+    return got, exited
+
+
+def test_watchdog_is_withheld_while_the_loop_stalls(daemon_env, tmp_path):
+    env = daemon_env
+    cfg = yaml.safe_load(open(env["config"]))
+    cfg["sim"] = {"events": [{"t": 1.0, "kind": "card_hang", "value": 1.5}]}   # the card stops answering
+    path = tmp_path / "hang.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    got, _ = _run_notified(env, tmp_path, path, 4, 100000)                     # ping every 50 ms
     messages = [m for _, m in got]
     assert any(m.startswith("READY=1") for m in messages)
     assert any("STOPPING=1" in m for m in messages)
@@ -196,27 +205,7 @@ def test_the_watchdog_is_fed_while_the_daemon_shuts_down(daemon_env, tmp_path):
     exits (a unit stopped that way ended as Result=watchdog, tests/test_systemd.py):
     pings go on after STOPPING=1, the last within 1.5 s of the exit, under the unit's
     WatchdogSec=2 (what is left is the interpreter's own teardown)."""
-    env = daemon_env
-    sock_path = str(tmp_path / "notify.sock")
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-    sock.bind(sock_path)
-    sock.settimeout(0.01)
-    e = dict(env["env"], NOTIFY_SOCKET=sock_path, WATCHDOG_USEC="40000")        # ping every 20 ms
-    proc = subprocess.Popen([sys.executable, "-m", "maglevd.cli", "run", "--config", env["config"], "--log",
-                             env["log"], "--duration", "2"], env=e, cwd=REPO, stderr=subprocess.PIPE, text=True)
-    got = []
-    try:
-        deadline = time.monotonic() + 150
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                got.append((time.monotonic(), sock.recv(4096).decode()))
-            except socket.timeout:
-                pass
-        exited = time.monotonic()
-    finally:
-        proc.wait(timeout=60)
-        sock.close()
-    assert proc.returncode == 0, proc.stderr.read()
+    got, exited = _run_notified(daemon_env, tmp_path, daemon_env["config"], 2, 40000)   # ping every 20 ms
     stopping = next(t for t, m in got if "STOPPING=1" in m)
     pings = [t for t, m in got if m.strip() == "WATCHDOG=1"]
     assert pings[-1] > stopping, (exited - stopping, exited - pings[-1])
