@@ -48,6 +48,13 @@ class Card(ABC):
         return self.aux_size()
 
     @classmethod
+    def output_timeout_s(cls, config):
+        """After this long without a write the card drives its outputs to 0 V by
+        itself (the safety monitor's coil model must know); 0: it holds its last
+        output, as a Comedi card does."""
+        return 0.0
+
+    @classmethod
     def from_config(cls, config):
         """The card a validated maglevd config describes, not yet opened."""
         return cls(ChannelMap.from_config(config["hal"]))

@@ -118,10 +118,14 @@ class SimCard(Card):
         self.derived = None
 
     @classmethod
+    def output_timeout_s(cls, config):
+        return config["hal"]["card_watchdog_ms"] * 1e-3
+
+    @classmethod
     def from_config(cls, config):
         sim = config["sim"]
         return cls(ChannelMap.from_config(config["hal"]), config["plant"], config["loop"]["rate_hz"], sim["substeps"],
-                   sim["seed"], sim["events"], config["hal"]["card_watchdog_ms"] * 1e-3, sim["magnetics"])
+                   sim["seed"], sim["events"], cls.output_timeout_s(config), sim["magnetics"])
 
     def open(self):
         stage, self.derived = build_stage(*self._args)

@@ -199,6 +199,26 @@ def test_watchdog_is_withheld_while_the_loop_stalls(daemon_env, tmp_path):
     assert len(after) >= 3
 
 
+def test_a_host_stall_past_the_card_watchdog_is_not_a_coil_fault(daemon_env, tmp_path):
+    """The loop stalls 8 ms (a shared VM does that): the card's own watchdog drives
+    0 V after its 5 ms, the coils' currents decay, and the safety monitor's coil
+    model must see that 0 V too.  It did not, and a restarted systemd unit latched
+    coil_mismatch on IA this way (tests/test_systemd.py in CI)."""
+    cfg = yaml.safe_load(open(daemon_env["config"]))
+    cfg["safety"] = {"enabled": True}
+    cfg["hal"] = {"card_watchdog_ms": 5.0}
+    cfg["daemon"] = {"fault_after_overruns": 20, "overrun_policy": "skip"}
+    cfg["sim"] = {"events": [{"t": 1.5, "kind": "card_hang", "value": 0.008}]}
+    path = tmp_path / "stall.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    r = cli(daemon_env, "run", "--config", str(path), "--log", daemon_env["log"], "--duration", "3")
+    assert r.returncode == 0, r.stderr
+    truth = read_log(daemon_env["log"], "/sim/truth")
+    assert truth[-1].card_watchdog_trips >= 1, "the stall did not outlast the card's watchdog"
+    faults = [e["detail"] for e in read_log(daemon_env["log"], "/maglev/event") if e["kind"] == "fault"]
+    assert faults == [], faults
+
+
 def test_the_watchdog_is_fed_while_the_daemon_shuts_down(daemon_env, tmp_path):
     """After the loop has ended the daemon still closes its threads and its log (on a
     slow host over a second), and systemd's watchdog keeps running until the process

@@ -88,9 +88,12 @@ def test_the_coil_check_waits_its_time_not_its_samples(compiled):
         state = np.zeros(32)
         i_meas, volts = np.zeros(5), np.zeros(5)
         i_meas[2] = 1.0                                    # IA carries 1 A the model does not expect
-        tripped = [check(i_meas, volts, r, ind, 5.0, 9.0, dt, 0.05, 0.5, 2e-3, state, 0, 10, 20) for _ in range(n)]
+        tripped = [check(i_meas, volts, r, ind, 5.0, 9.0, dt, 0.0, 0.05, 0.5, 2e-3, state, 0, 10, 20)
+                   for _ in range(n)]
         return next((k for k, c in enumerate(tripped) if c >= 0), None), tripped
     first, _ = run(1e-6, 40)                              # a catch-up burst: 40 samples in 40 us
     assert first is None
-    first, tripped = run(1e-4, 40)                        # 10 kHz: tripped after 2 ms, on IA
-    assert first == 19 and tripped[first] == 2
+    first, tripped = run(1e-4, 40)                        # 10 kHz: tripped once seen for 2 ms, on IA
+    assert first == 20 and tripped[first] == 2
+    first, _ = run(8e-3, 1)                               # one reading after an 8 ms stall: seen, not held
+    assert first is None

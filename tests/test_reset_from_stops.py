@@ -82,7 +82,7 @@ def test_a_lateral_rail_is_explained_by_the_stop_only_while_the_vertical_sensors
                                         cause_present, new_state)
     present = cause_present if compiled else cause_present.py_func
     config = defaults()
-    lim, state = build_limits(config), new_state()
+    lim, state = build_limits(config, 0.0), new_state()
     state[S_LATCH] = faults.SENSOR_STUCK
     state[S_CHANNEL] = 0                                     # h1, a lateral sensor
     state[S_LAST_GAP] = -lim[L_STOP_LATERAL]                 # at its rail: on the stop

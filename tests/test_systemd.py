@@ -180,6 +180,7 @@ def test_a_stalled_loop_is_killed_by_the_watchdog_and_restarted_levitating(insta
         sd.wait("the restarted daemon", lambda: (sd.status() or {}).get("state") == "running", 120)
         assert "Watchdog timeout" in sd.run("journalctl", "--no-pager", "-u", "maglevd", check=False).stdout
         time.sleep(1.0)
-        assert sd.status()["fault"] is None
+        st = sd.status()
+        assert st["fault"] is None, (st, sd.journal()[-3000:])     # which fault, the loop's lateness, and why
     finally:
         sd.run("systemctl", "stop", "maglevd", timeout=60, check=False)

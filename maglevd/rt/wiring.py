@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hal.card import Card
+from hal.backends import card_class
 from hal.channels import ChannelMap
 from maglevd.controllers import bank
 from maglevd.controllers.registry import controller_entry, has_common_state, make_arrays
@@ -65,6 +66,7 @@ def make_loop(config, card=None, live_switch=False):
     none: the channel map comes from the config and nothing is read)."""
     ch = card.channels if card is not None else ChannelMap.from_config(config["hal"])
     n_aux = card.n_aux if card is not None else 0
+    card_timeout_s = (type(card) if card is not None else card_class(config["hal"]["backend"])).output_timeout_s(config)
     entry = controller_entry(config)
     if live_switch:
         gains, state = bank.make_bank_arrays(config)
@@ -78,7 +80,7 @@ def make_loop(config, card=None, live_switch=False):
     io = (ch.converter(), ch.adc_zero_v, ch.adc_scale, geometry(config["kinematics"]))
     buf = (np.zeros(ch.n_adc, np.int32), np.zeros(ch.n_adc), np.zeros(5), np.zeros(ch.n_dac),
            np.zeros(ch.n_dac, np.int32), np.zeros(n_aux))
-    return Loop(card, ch, control, io, (gains, state), (build_limits(config), new_state()), buf,
+    return Loop(card, ch, control, io, (gains, state), (build_limits(config, card_timeout_s), new_state()), buf,
                 RowLayout(ch.n_adc, ch.n_dac, n_aux, state.shape[0]), config["loop"]["rate_hz"], logged, live_switch)
 
 

@@ -18,10 +18,12 @@ def debounce(state, idx, condition, samples):
 
 @kernel_jit
 def debounce_time(state, idx, condition, dt, hold_s):
-    """Seconds the condition has held, each sample it holds counting its dt; True
-    once hold_s is reached (the counter is above 0 while it holds)."""
+    """Seconds the condition has been seen to hold: from the first sample it holds,
+    each later one adds its dt; True once hold_s is reached (the counter is above 0
+    while it holds).  The first sample adds nothing, since one reading after a
+    stall shows the condition now, not that it held through the stall."""
     if condition:
-        state[idx] += max(dt, 1e-12)
+        state[idx] = state[idx] + dt if state[idx] > 0.0 else 1e-12
     else:
         state[idx] = 0.0
     return state[idx] >= hold_s
@@ -83,26 +85,35 @@ def travel(pose, limits, samples, state, off):
 
 
 @kernel_jit
-def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, threshold, fraction, hold_s, state, off, model, decay):
+def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, card_timeout, threshold, fraction, hold_s, state, off, model,
+                  decay):
     """Each coil's measured current against an RL model (paper 001 eq. 8-9) driven
     by the commanded amplifier input: an open coil or a stuck amplifier shows as
     a residual beyond threshold + fraction * |model| for hold_s seconds.
     dt is the real time since the previous sample (a late cycle held the output
-    longer, and the model must see that too).  The residual must persist for a
-    time, not a number of samples: after a stall the catch-up cycles come
-    microseconds apart, and counted as samples a transient lasting a few of them
-    had tripped the check in 40 us of real time.  state[decay] is the dt the
-    decays state[decay + 1 + k] = exp(-R dt / L) were computed for: the same dt
-    (every sample in lockstep) reuses them."""
+    longer, and the model must see that too); when dt exceeds card_timeout (> 0:
+    the card's own watchdog) the card drove 0 V after card_timeout, and so does the
+    model: a host stall is the overrun check's to judge, not a coil fault.
+    The residual must persist for a time, not a number of samples: after a stall
+    the catch-up cycles come microseconds apart, and counted as samples a
+    transient lasting a few of them had tripped the check in 40 us of real time.
+    state[decay] is the dt the decays state[decay + 1 + k] = exp(-R dt / L) were
+    computed for: the same dt (every sample in lockstep) reuses them."""
     tripped = -1
     if state[decay] != dt:
         for k in range(5):
             state[decay + 1 + k] = math.exp(-r[k] / ind[k] * dt)     # exact for a held input
         state[decay] = dt
+    watchdog_fired = card_timeout > 0.0 and dt > card_timeout
     for k in range(5):
         u = min(max(volts[k], -clamp), clamp)
-        a = state[decay + 1 + k]
-        state[model + k] = a * state[model + k] + (1.0 - a) * k_a * u / r[k]
+        if watchdog_fired:                       # held for card_timeout, then 0 V for the rest of dt
+            a = math.exp(-r[k] / ind[k] * card_timeout)
+            state[model + k] = (a * state[model + k] + (1.0 - a) * k_a * u / r[k]) * math.exp(
+                -r[k] / ind[k] * (dt - card_timeout))
+        else:
+            a = state[decay + 1 + k]
+            state[model + k] = a * state[model + k] + (1.0 - a) * k_a * u / r[k]
         residual = abs(i_meas[k] - state[model + k])
         bad = residual > threshold + fraction * abs(state[model + k])
         if debounce_time(state, off + k, bad, dt, hold_s) and tripped < 0:

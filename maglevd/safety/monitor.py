@@ -20,12 +20,13 @@ LIMITS = ArrayLayout([
     ("coil_r", 5),              # the coil model (ohm, H) the residual check runs
     ("coil_l", 5),
     ("k_a", 1), ("clamp", 1), ("dt", 1), ("coil_a", 1), ("coil_frac", 1), ("coil_s", 1),
+    ("card_timeout", 1),        # s, the card's own output watchdog (hal.card.Card.output_timeout_s; 0: none)
     ("rearm", 1),               # samples of lift-off hold-off after a reset
     ("stop_lateral", 1),        # m, the lateral clearance to the stops: a lateral sensor there is at its rail
     ("park", 1), ("park_speed", 1), ("park_settle_n", 1), ("park_max_s", 1),     # maglevd.safety.park
 ])
 (L_ENABLED, L_V_MIN, L_V_MAX, L_RANGE_N, L_STUCK_N, L_JUMP, L_JUMP_N, L_TRAVEL_N, L_TRAVEL, L_COIL_R, L_COIL_L,
- L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_S, L_REARM, L_STOP_LATERAL, L_PARK, L_PARK_SPEED,
+ L_K_A, L_CLAMP, L_DT, L_COIL_A, L_COIL_FRAC, L_COIL_S, L_CARD_TIMEOUT, L_REARM, L_STOP_LATERAL, L_PARK, L_PARK_SPEED,
  L_PARK_SETTLE_N, L_PARK_MAX_S) = LIMITS.offsets(*LIMITS.names())
 LATERAL_SENSORS = (0, 2)        # h1, h3 (paper 001 eq. 13); h2, h4, h5 are vertical
 RAIL_TOLERANCE = 0.1e-3         # m: within this of the stop clearance a lateral sensor is "at the stop"
@@ -54,7 +55,9 @@ STATE = ArrayLayout([
 N_STATE = STATE.size
 
 
-def build_limits(config):
+def build_limits(config, card_timeout_s):
+    """The limits from the `safety:` config; card_timeout_s: after this long without
+    a write the card drives its outputs to 0 V by itself (0: it holds them)."""
     sf = config["safety"]
     cl = config["controller"]["current_loop"]
     rate = config["loop"]["rate_hz"]
@@ -71,6 +74,7 @@ def build_limits(config):
     lim[L_K_A], lim[L_CLAMP], lim[L_DT] = cl["amplifier_gain"], cl["clamp_v"], 1.0 / rate
     lim[L_COIL_A], lim[L_COIL_FRAC] = sf["coil_threshold_a"], sf["coil_fraction"]
     lim[L_COIL_S] = sf["coil_ms"] * 1e-3           # s: the coil check counts time, not samples (checks.py)
+    lim[L_CARD_TIMEOUT] = card_timeout_s
     lim[L_REARM] = round(sf["rearm_s"] * rate)
     lim[L_STOP_LATERAL] = sf["stop_lateral_m"]
     lim[L_PARK] = 1.0 if sf["park_after_fault"] else 0.0
@@ -130,8 +134,8 @@ def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
     if ch >= 0:
         latch(state, faults.SENSOR_JUMP, ch, seq)
     ch = checks.coil_mismatch(si[5:10], state[S_VOLTS_PREV:S_VOLTS_PREV + 5], lim[L_COIL_R:L_COIL_R + 5],
-                              lim[L_COIL_L:L_COIL_L + 5], lim[L_K_A], lim[L_CLAMP], dt, lim[L_COIL_A],
-                              lim[L_COIL_FRAC], lim[L_COIL_S], state, S_COIL, S_MODEL, S_MODEL_DECAY)
+                              lim[L_COIL_L:L_COIL_L + 5], lim[L_K_A], lim[L_CLAMP], dt, lim[L_CARD_TIMEOUT],
+                              lim[L_COIL_A], lim[L_COIL_FRAC], lim[L_COIL_S], state, S_COIL, S_MODEL, S_MODEL_DECAY)
     for k in range(5):                          # the output this sample writes, for the next one's model
         state[S_VOLTS_PREV + k] = volts[k]
     if ch >= 0:
