@@ -20,7 +20,13 @@ loop:
   rate_hz: 20000
 controller:
   type: adaptive
-  reference_rate: {X: 0.03, theta: 0.5, psi: 0.15}   # psi: at the default law's 0.18 rad/s, 250 g overshot 0.27 mrad
+  reference_rate: {X: 0.04, theta: 0.5, psi: 0.15}   # psi: at the default law's 0.18 rad/s, 250 g overshot 0.27 mrad
+  # each ramp accelerates from rest over its first 30 % (a trapezoid; X at 40 mm/s for the
+  # same time): with 250 g from the Table II offsets X overshoots 0.34 um against 0.37 empty
+  # (0.57 against 0.37 starting at full speed) and Z 1.3 against 0.7 um (0.59 against 0.23);
+  # the +-20 % Monte Carlo 243/250 against 238/250.  It costs Z, phi and psi 7-9 ms of
+  # settling (0.034, 0.040, 0.038 s).  The default designs start at full speed (README)
+  reference_acceleration: 0.3
   rates: observer
   observer:
     bandwidth_hz: [100, 100, 100, 100, 100]

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
-from maglevd.config.loader import ConfigError, apply_override, load
+from maglevd.config.loader import ConfigError, apply_override, check_relations, load
 
 SAMPLERS = ("lhs", "sobol", "monte_carlo", "saltelli")
 TOP_KEYS = {"base", "set", "duration_s", "seed", "design", "spec"}
@@ -279,6 +279,7 @@ def make_run(base, params, run_id, seed, strict):
         for key, value in params.items():
             apply_param(config, key, value, f"design: {key}")
         apply_override(config, "sim.seed", seed, "sim.seed")
+        check_relations(config, f"run {run_id}")
     except ConfigError as e:
         if strict:
             raise

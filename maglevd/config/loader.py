@@ -11,7 +11,7 @@ import re
 import yaml
 
 from maglevd.config.param import NOT_SET
-from maglevd.config.schema import SCHEMA, Param
+from maglevd.config.schema import RELATIONS, SCHEMA, Param
 from sim_plant.events import EVENT_KINDS
 
 
@@ -225,6 +225,14 @@ def _read_file(path):
     return user
 
 
+def check_relations(config, source):
+    """The checks across keys (schema.RELATIONS) that no one key's Param can make."""
+    for relation in RELATIONS:
+        problem = relation(config)
+        if problem:
+            raise ConfigError(f"{source}: {problem}")
+
+
 def load(path=None, overrides=()):
     """The validated configuration from a YAML file (none: the defaults) and --set overrides."""
     config = defaults()
@@ -233,4 +241,6 @@ def load(path=None, overrides=()):
     for text in overrides:
         key, value = parse_override(text)
         apply_override(config, key, value, f"--set {key}")
+    check_relations(config, " with ".join(([str(path)] if path is not None else []) + (["--set"] if overrides else []))
+                    or "the defaults")
     return config

@@ -16,6 +16,7 @@ says otherwise (``rate_hz``, ``range_v``).
 """
 from hal.schema import SECTIONS as _HAL
 from maglevd.config.param import Param
+from maglevd.controllers.schema import RELATIONS as _CONTROLLER_RELATIONS
 from maglevd.controllers.schema import SECTIONS as _CONTROLLERS
 from maglevd.daemon.schema import SECTIONS as _DAEMON
 from maglevd.log.schema import SECTIONS as _LOG
@@ -24,7 +25,7 @@ from maglevd.rt.schema import SECTIONS as _RT
 from maglevd.safety.schema import SECTIONS as _SAFETY
 from sim_plant.schema import SECTIONS as _SIM_PLANT
 
-__all__ = ["SCHEMA", "Param"]
+__all__ = ["SCHEMA", "RELATIONS", "Param"]
 
 # the order `maglevd config` prints the sections in
 ORDER = ("loop", "controller", "kinematics", "hal", "plant", "safety", "scenario", "sim", "log", "daemon",
@@ -44,3 +45,6 @@ def _gather(*owners):
 
 
 SCHEMA = _gather(_RT, _CONTROLLERS, _HAL, _SIM_PLANT, _SAFETY, _LOG, _DAEMON, _NET)
+
+# checks across keys (a section's own schema.py defines them as RELATIONS)
+RELATIONS = _CONTROLLER_RELATIONS

@@ -19,7 +19,11 @@ offsets change; its start, goal and elapsed time are in `move`.
 
 A ramp that ends at full speed asks the coils to stop the carrier at once:
 with a payload on weak magnets that overshoots.  `decel` (0..1) ends each
-ramp with a constant deceleration over that fraction of its time.
+ramp with a constant deceleration over that fraction of its time.  One that
+starts at full speed asks them to set it moving at once: the first
+milliseconds' rate error kicks the coils the wrong way (IA down, when a
+payload needs it up), and `accel` (0..1, accel + decel <= 1) starts each ramp
+with a constant acceleration over that fraction of its time.
 
 Excitation (for closed-loop frequency responses): kind 1 = logarithmic chirp
 from f0 to f1 Hz over the duration (equal time per decade, so the low
@@ -37,30 +41,32 @@ CHIRP, SINE = 1, 2
 
 
 @kernel_jit
-def profile(tau, decel):
-    """Fraction of a move done at tau (0..1 of its duration): constant speed, then
-    (decel > 0) a constant deceleration to rest over the last `decel` of the
-    time -- a ramp that arrives at rest instead of at full speed."""
+def profile(tau, accel, decel):
+    """Fraction of a move done at tau (0..1 of its duration): a trapezoid of speed,
+    accelerating over the first `accel` of the time, cruising, then decelerating
+    to rest over the last `decel` (each 0: that end at full speed)."""
     if tau >= 1.0:
         return 1.0
-    speed = 1.0 / (1.0 - 0.5 * decel)
+    speed = 1.0 / (1.0 - 0.5 * accel - 0.5 * decel)
+    if tau < accel:
+        return speed * tau * tau / (2.0 * accel)
     if tau <= 1.0 - decel:
-        return speed * tau
+        return speed * (tau - 0.5 * accel)
     u = tau - (1.0 - decel)
-    return speed * ((1.0 - decel) + u - u * u / (2.0 * decel))
+    return speed * ((1.0 - decel) - 0.5 * accel + u - u * u / (2.0 * decel))
 
 
 @kernel_jit
-def move_duration(move, rate, decel, i):
+def move_duration(move, rate, accel, decel, i):
     """Seconds DOF i's part of the move takes at its own rate (the cruise at
-    `rate`, longer by the deceleration)."""
+    `rate`, longer by the acceleration and the deceleration)."""
     if rate[i] <= 0.0:
         return 0.0
-    return abs(move[M_GOAL + i] - move[M_START + i]) / rate[i] / (1.0 - 0.5 * decel)
+    return abs(move[M_GOAL + i] - move[M_START + i]) / rate[i] / (1.0 - 0.5 * accel - 0.5 * decel)
 
 
 @kernel_jit
-def reference(t, ref0, exc, ref, rate, sync, decel, dt, started, pose, move):
+def reference(t, ref0, exc, ref, rate, sync, accel, decel, dt, started, pose, move):
     """This sample's reference into ref.  move: float64[N_MOVE], the move under
     way: start[5], goal[5], elapsed (s); a new one starts on the first sample
     and whenever the offsets ref0 change."""
@@ -83,11 +89,11 @@ def reference(t, ref0, exc, ref, rate, sync, decel, dt, started, pose, move):
         longest = 0.0
         if sync:
             for i in range(5):
-                longest = max(longest, move_duration(move, rate, decel, i))
+                longest = max(longest, move_duration(move, rate, accel, decel, i))
         for i in range(5):
             if rate[i] > 0.0:
-                d = longest if sync else move_duration(move, rate, decel, i)
-                f = profile(move[M_ELAPSED] / d, decel) if d > 0.0 else 1.0
+                d = longest if sync else move_duration(move, rate, accel, decel, i)
+                f = profile(move[M_ELAPSED] / d, accel, decel) if d > 0.0 else 1.0
                 ref[i] = move[M_START + i] + (move[M_GOAL + i] - move[M_START + i]) * f
     if dof < 0:
         return

@@ -21,7 +21,8 @@ from maglevd.rt.kinematics import currents_from_modal
 G_DT, G_VEL_W, G_VEL_ZETA = G.offset("dt"), G.offset("vel_w"), G.offset("vel_zeta")
 G_CUR_KP, G_CUR_KI, G_CUR_FF = G.offset("cur_kp"), G.offset("cur_ki"), G.offset("cur_ff")
 G_V_CLAMP, G_I_MAX, G_REF, G_EXC = G.offset("v_clamp"), G.offset("i_max"), G.offset("ref"), G.offset("exc")
-G_REF_RATE, G_REF_SYNC, G_REF_DECEL = G.offset("ref_rate"), G.offset("ref_sync"), G.offset("ref_decel")
+G_REF_RATE, G_REF_SYNC = G.offset("ref_rate"), G.offset("ref_sync")
+G_REF_ACCEL, G_REF_DECEL = G.offset("ref_accel"), G.offset("ref_decel")
 G_RATES = G.offset("rates")
 G_OBS_AD, G_OBS_BD, G_OBS_L = G.offset("obs_ad"), G.offset("obs_bd"), G.offset("obs_l")
 G_ALLOC_W, G_OBS_FF, G_OBS_MASS = G.offset("alloc_w"), G.offset("obs_ff"), G.offset("obs_mass")
@@ -37,7 +38,8 @@ def begin(t, pose, coil_currents, gains, state):
     velocity filter, or from the observer on pose and measured currents."""
     started = state[S_STARTED] != 0.0
     reference(t, gains[G_REF:G_REF + 5], gains[G_EXC:G_EXC + 7], state[S_REF:S_REF + 5],
-              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_REF_SYNC] != 0.0, gains[G_REF_DECEL], gains[G_DT], started,
+              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_REF_SYNC] != 0.0, gains[G_REF_ACCEL], gains[G_REF_DECEL], gains[G_DT],
+              started,
               pose, state[S_REF_MOVE:S_REF_MOVE + N_MOVE])
     if gains[G_RATES] == 1.0:
         observer_step(pose, coil_currents, gains[G_OBS_AD:G_OBS_AD + 45], gains[G_OBS_BD:G_OBS_BD + 15],
