@@ -21,12 +21,14 @@ loop:
 controller:
   type: adaptive
   reference_rate: {X: 0.04, theta: 0.5, psi: 0.15}   # psi: at the default law's 0.18 rad/s, 250 g overshot 0.27 mrad
-  # each ramp accelerates from rest over its first 30 % (a trapezoid; X at 40 mm/s for the
-  # same time): with 250 g from the Table II offsets X overshoots 0.34 um against 0.37 empty
-  # (0.57 against 0.37 starting at full speed) and Z 1.3 against 0.7 um (0.59 against 0.23);
-  # the +-20 % Monte Carlo 243/250 against 238/250.  It costs Z, phi and psi 7-9 ms of
-  # settling (0.034, 0.040, 0.038 s).  The default designs start at full speed (README)
-  reference_acceleration: 0.3
+  # X's, theta's and Z's ramps accelerate from rest over their first 30 % (a trapezoid; X
+  # at 40 mm/s for about the same time): with 250 g from the Table II offsets X overshoots
+  # 0.34 um against 0.37 empty (0.57 against 0.37 starting at full speed) and Z 0.97
+  # against 0.72 um (0.59 against 0.23); over five noise seeds X 0.8-0.9x empty (0.9-2.2x
+  # at full speed) and Z 1.2-1.8x (3.6-56x).  The +-20 % Monte Carlo: 245/250 (238/250;
+  # 243/250 with phi and psi accelerating too, which costs them 9 ms of settling).  Z
+  # settles 7 ms later (0.034 s).  The default designs start at full speed (README)
+  reference_acceleration: {X: 0.3, theta: 0.3, Z: 0.3, phi: 0.0, psi: 0.0}
   rates: observer
   observer:
     bandwidth_hz: [100, 100, 100, 100, 100]

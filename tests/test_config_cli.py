@@ -54,11 +54,11 @@ def test_a_truncated_config_file_gets_the_yaml_error_with_the_file_name(tmp_path
 def test_keys_that_only_together_are_wrong_are_refused_naming_both(tmp_path):
     """A ramp's acceleration and deceleration shares (controllers/reference.py) are each
     within 0..1, but together they may not exceed its time."""
-    r = maglevd("config", "--config", DEFAULT, "--set", "controller.reference_acceleration=0.5")
+    r = maglevd("config", "--config", DEFAULT, "--set", "controller.reference_acceleration.Z=0.5")
     assert r.returncode == 2, r.stderr
-    assert "controller.reference_acceleration (0.5) + controller.reference_deceleration (0.6) exceed 1" in r.stderr
+    assert "controller.reference_acceleration.Z (0.5) + controller.reference_deceleration (0.6) exceed 1" in r.stderr
     assert "Traceback" not in r.stderr and r.stdout == ""
-    r = maglevd("config", "--config", DEFAULT, "--set", "controller.reference_acceleration=0.4")
+    r = maglevd("config", "--config", DEFAULT, "--set", "controller.reference_acceleration.Z=0.4")
     assert r.returncode == 0, r.stderr
 
 

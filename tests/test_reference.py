@@ -12,7 +12,7 @@ RATE = np.array([0.0, 0.0, 0.025, 0.15, 0.15])
 NO_EXC = np.array([-1.0, 0, 0, 1, 1, 0, 1])
 
 
-def _run(ref0, pose0, n, decel, sync, compiled=True, change=None, accel=0.0):
+def _run(ref0, pose0, n, decel, sync, compiled=True, change=None, accel=(0.0,) * 5):
     """The reference over n samples from a carrier at pose0; change: (sample, new ref0)."""
     fn = reference if compiled else reference.py_func
     ref, move, out = np.zeros(5), np.zeros(N_MOVE), np.zeros((n, 5))
@@ -20,7 +20,8 @@ def _run(ref0, pose0, n, decel, sync, compiled=True, change=None, accel=0.0):
     for k in range(n):
         if change is not None and k == change[0]:
             ref0 = np.array(change[1], dtype=float)
-        fn(k * DT, ref0, NO_EXC, ref, RATE, sync, accel, decel, DT, k > 0, np.array(pose0, dtype=float), move)
+        fn(k * DT, ref0, NO_EXC, ref, RATE, sync, np.array(accel, dtype=float), decel, DT, k > 0,
+           np.array(pose0, dtype=float), move)
         out[k] = ref
     return out, move
 
@@ -43,17 +44,19 @@ def test_the_profile_runs_from_0_to_1_monotonically_and_cruises_at_the_rate(acce
 
 
 def test_a_ramp_with_acceleration_starts_from_rest_and_takes_its_share_longer():
-    pose0 = [0.0, 0.0, 4.5e-4, 0.0, 0.0]
-    out, _ = _run([0.0] * 5, pose0, 1600, 0.4, False, accel=0.3)
-    z = out[:, 2]
+    pose0 = [0.0, 0.0, 4.5e-4, 3.5e-3, 0.0]
+    out, _ = _run([0.0] * 5, pose0, 1600, 0.4, False, accel=(0.0, 0.0, 0.3, 0.0, 0.0))
+    z, phi = out[:, 2], out[:, 3]
     step = -np.diff(z)
     assert step[0] < 0.05 * RATE[2] * DT                                   # no kick at the release
     assert step.max() == pytest.approx(RATE[2] * DT, rel=1e-3)             # then the cruise at 25 mm/s
     arrive = np.nonzero(z == 0.0)[0][0]
     assert arrive * DT == pytest.approx(4.5e-4 / 0.025 / (1 - 0.15 - 0.2), abs=2 * DT)
-    a, _ = _run([0.0] * 5, pose0, 900, 0.4, True, accel=0.3)
-    b, _ = _run([0.0] * 5, pose0, 900, 0.4, True, accel=0.3, compiled=False)
-    assert np.array_equal(a, b)
+    assert -np.diff(phi)[0] == pytest.approx(RATE[3] * DT, rel=1e-9)         # phi: no share, off at its rate
+    for sync in (False, True):
+        a, _ = _run([0.0] * 5, pose0, 900, 0.4, sync, accel=(0.0, 0.0, 0.3, 0.1, 0.0))
+        b, _ = _run([0.0] * 5, pose0, 900, 0.4, sync, accel=(0.0, 0.0, 0.3, 0.1, 0.0), compiled=False)
+        assert np.array_equal(a, b)
 
 
 def test_a_ramp_with_deceleration_cruises_at_its_rate_and_arrives_at_rest_on_time():

@@ -16,7 +16,7 @@ COMMON_GAINS = ArrayLayout([
     ("exc", 7),                 # excitation: dof, kind, amplitude, f0, f1, start, duration
     ("ref_rate", 5),            # m/s, rad/s: the reference follows a change at most this fast; 0 = a step
     ("ref_sync", 1),            # 1: every DOF's ramp of one move ends together (reference.py)
-    ("ref_accel", 1),           # fraction of a ramp's time spent accelerating from rest at its start
+    ("ref_accel", 5),           # per DOF, fraction of a ramp's time spent accelerating from rest at its start
     ("ref_decel", 1),           # fraction of a ramp's time spent decelerating to rest at its end
     ("rates", 1),               # pose rates from: 0 the velocity filter, 1 the observer (rate_observer)
     ("obs_ad", 45),             # observer: discrete model per DOF (3x3, row-major)

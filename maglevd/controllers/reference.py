@@ -22,8 +22,10 @@ with a payload on weak magnets that overshoots.  `decel` (0..1) ends each
 ramp with a constant deceleration over that fraction of its time.  One that
 starts at full speed asks them to set it moving at once: the first
 milliseconds' rate error kicks the coils the wrong way (IA down, when a
-payload needs it up), and `accel` (0..1, accel + decel <= 1) starts each ramp
-with a constant acceleration over that fraction of its time.
+payload needs it up), and `accel[i]` (0..1 per DOF, accel + decel <= 1)
+starts DOF i's ramps with a constant acceleration over that fraction of
+their time (coordinated DOFs then arrive together, on straight lines only
+where their shares are equal).
 
 Excitation (for closed-loop frequency responses): kind 1 = logarithmic chirp
 from f0 to f1 Hz over the duration (equal time per decade, so the low
@@ -59,10 +61,10 @@ def profile(tau, accel, decel):
 @kernel_jit
 def move_duration(move, rate, accel, decel, i):
     """Seconds DOF i's part of the move takes at its own rate (the cruise at
-    `rate`, longer by the acceleration and the deceleration)."""
+    `rate`, longer by its acceleration and the deceleration)."""
     if rate[i] <= 0.0:
         return 0.0
-    return abs(move[M_GOAL + i] - move[M_START + i]) / rate[i] / (1.0 - 0.5 * accel - 0.5 * decel)
+    return abs(move[M_GOAL + i] - move[M_START + i]) / rate[i] / (1.0 - 0.5 * accel[i] - 0.5 * decel)
 
 
 @kernel_jit
@@ -93,7 +95,7 @@ def reference(t, ref0, exc, ref, rate, sync, accel, decel, dt, started, pose, mo
         for i in range(5):
             if rate[i] > 0.0:
                 d = longest if sync else move_duration(move, rate, accel, decel, i)
-                f = profile(move[M_ELAPSED] / d, accel, decel) if d > 0.0 else 1.0
+                f = profile(move[M_ELAPSED] / d, accel[i], decel) if d > 0.0 else 1.0
                 ref[i] = move[M_START + i] + (move[M_GOAL + i] - move[M_START + i]) * f
     if dof < 0:
         return

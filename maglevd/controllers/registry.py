@@ -50,7 +50,7 @@ def _fill_common(config, gains, module):
     g("ref")[:] = [c["reference"][n] for n in DOF_NAMES]
     g("ref_rate")[:] = reference_rates(config, module)
     g("ref_sync")[:] = 1.0 if c["reference_coordinated"] else 0.0
-    g("ref_accel")[:] = c["reference_acceleration"]
+    g("ref_accel")[:] = [c["reference_acceleration"][n] for n in DOF_NAMES]
     g("ref_decel")[:] = c["reference_deceleration"]
     if c["rates"] == "observer":
         from maglevd.controllers.rate_observer import MASS_SCALED_DOFS, observer_gains, startup_gains

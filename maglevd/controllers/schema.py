@@ -128,10 +128,12 @@ SECTIONS = {
                                        "false: each DOF at its own reference_rate.  Off by default: all DOFs "
                                        "then stop at once, which from the Table II offsets with a payload "
                                        "saturates IA (Monte Carlo 82 % against 94 %, README)"),
-        "reference_acceleration": Param(0.0, "float", "", "the fraction of each ramp's time spent accelerating "
-                                        "from rest at its start (0: the ramp starts at full speed, and its rate "
-                                        "error kicks the coils at the release; reference_acceleration + "
-                                        "reference_deceleration <= 1)", min=0.0, max=1.0, absent=0.0),
+        "reference_acceleration": {name: Param(0.0, "float", "", "the fraction of each of this DOF's ramps spent "
+                                               "accelerating from rest at its start (0: the ramp starts at full "
+                                               "speed, and its rate error kicks the coils at the release; with "
+                                               "reference_deceleration <= 1; coordinated moves are straight lines "
+                                               "only with equal shares)", min=0.0, max=1.0, absent=0.0)
+                                   for name in DOF_NAMES},
         "reference_deceleration": Param(0.6, "float", "", "the fraction of each ramp's time spent decelerating "
                                         "to rest at its end (0: the ramp ends at full speed, and the coils must "
                                         "stop the carrier at once)", min=0.0, max=1.0, absent=0.0),
@@ -215,10 +217,12 @@ SECTIONS = {
 
 def _ramp_shares(config):
     c = config["controller"]
-    if c["reference_acceleration"] + c["reference_deceleration"] > 1.0:
-        return (f"controller.reference_acceleration ({c['reference_acceleration']}) + "
-                f"controller.reference_deceleration ({c['reference_deceleration']}) exceed 1: a ramp cannot "
-                "spend more than its whole time speeding up and slowing down")
+    for name in DOF_NAMES:
+        accel = c["reference_acceleration"][name]
+        if accel + c["reference_deceleration"] > 1.0:
+            return (f"controller.reference_acceleration.{name} ({accel}) + controller.reference_deceleration "
+                    f"({c['reference_deceleration']}) exceed 1: a ramp cannot spend more than its whole time "
+                    "speeding up and slowing down")
     return None
 
 

@@ -38,9 +38,8 @@ def begin(t, pose, coil_currents, gains, state):
     velocity filter, or from the observer on pose and measured currents."""
     started = state[S_STARTED] != 0.0
     reference(t, gains[G_REF:G_REF + 5], gains[G_EXC:G_EXC + 7], state[S_REF:S_REF + 5],
-              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_REF_SYNC] != 0.0, gains[G_REF_ACCEL], gains[G_REF_DECEL], gains[G_DT],
-              started,
-              pose, state[S_REF_MOVE:S_REF_MOVE + N_MOVE])
+              gains[G_REF_RATE:G_REF_RATE + 5], gains[G_REF_SYNC] != 0.0, gains[G_REF_ACCEL:G_REF_ACCEL + 5],
+              gains[G_REF_DECEL], gains[G_DT], started, pose, state[S_REF_MOVE:S_REF_MOVE + N_MOVE])
     if gains[G_RATES] == 1.0:
         observer_step(pose, coil_currents, gains[G_OBS_AD:G_OBS_AD + 45], gains[G_OBS_BD:G_OBS_BD + 15],
                       gains[G_OBS_L:G_OBS_L + 15], gains[G_OBS_MASS:G_OBS_MASS + 5], state[S_OBS:S_OBS + 15],
