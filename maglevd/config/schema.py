@@ -25,7 +25,7 @@ from maglevd.rt.schema import SECTIONS as _RT
 from maglevd.safety.schema import SECTIONS as _SAFETY
 from sim_plant.schema import SECTIONS as _SIM_PLANT
 
-__all__ = ["SCHEMA", "RELATIONS", "Param"]
+__all__ = ["RELATIONS", "SCHEMA", "Param"]
 
 # the order `maglevd config` prints the sections in
 ORDER = ("loop", "controller", "kinematics", "hal", "plant", "safety", "scenario", "sim", "log", "daemon",

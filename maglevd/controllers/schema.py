@@ -130,9 +130,9 @@ SECTIONS = {
                                        "saturates IA (Monte Carlo 82 % against 94 %, README)"),
         "reference_acceleration": {name: Param(0.0, "float", "", "the fraction of each of this DOF's ramps spent "
                                                "accelerating from rest at its start (0: the ramp starts at full "
-                                               "speed, and its rate error kicks the coils at the release; with "
-                                               "reference_deceleration <= 1; coordinated moves are straight lines "
-                                               "only with equal shares)", min=0.0, max=1.0, absent=0.0)
+                                               "speed, and its rate error kicks the coils at the release; its sum "
+                                               "with reference_deceleration at most 1; coordinated moves are "
+                                               "straight lines only with equal shares)", min=0.0, max=1.0, absent=0.0)
                                    for name in DOF_NAMES},
         "reference_deceleration": Param(0.6, "float", "", "the fraction of each ramp's time spent decelerating "
                                         "to rest at its end (0: the ramp ends at full speed, and the coils must "

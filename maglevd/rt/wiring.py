@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hal.card import Card
 from hal.backends import card_class
+from hal.card import Card
 from hal.channels import ChannelMap
 from maglevd.controllers import bank
 from maglevd.controllers.registry import controller_entry, has_common_state, make_arrays
