@@ -6,8 +6,10 @@ maglevd.tools.report.transient_and_effort); the definitions are metrics.py's
 
 Why compiled: a campaign run of 0.5 s simulates in about 10 ms, and the same
 figures from some hundred NumPy calls over strided columns took another 2.3 ms
-(22 % of the run, all of it holding the worker's GIL).  Two passes here take
-0.35 ms.  Not on the cycle's path, so it may allocate (plain njit, not
+(22 % of the run, all of it holding the worker's GIL).  Here each figure walks
+one column at a time, its running values in scalars: 0.18 ms (per DOF) and
+0.08 ms (per coil) for a 0.5 s run at 20 kHz, where row by row the coils took
+0.11 ms (medians of 9, side by side).  Not on the cycle's path, so it may allocate (plain njit, not
 hal.kernel_jit's no-refcount options).
 """
 import math
@@ -89,50 +91,48 @@ def dof_figures(t, pose, ref, ref0, steps, steady_start, steady_stop, out):
     the setpoint (setpoint_column with ref0[k] and steps[k]), its settling into 2 %
     and 5 % of its initial value, its overshoot past zero, its rms about its mean
     and its mean over samples steady_start..steady_stop.  A DOF that starts within
-    ten times its noise has no transient: NaN settling and overshoot.  One pass
-    backwards over the rows (the setpoint of a ramp is where it ends; the last
-    sample outside a band is the first found), then one over the samples at rest."""
+    ten times its noise has no transient: NaN settling and overshoot.  Per DOF one
+    pass backwards over its column (the setpoint of a ramp is where it ends; the
+    last sample outside a band is the first found), then one over its samples at
+    rest."""
     n = pose.shape[0]
     m = max(steady_stop - steady_start, 0)
-    e0, band2, band5, sign = np.empty(5), np.empty(5), np.empty(5), np.empty(5)
-    value, nxt, past = np.zeros(5), np.zeros(5), np.zeros(5)
-    last2, last5 = np.full(5, -1), np.full(5, -1)
-    rest = np.empty((5, m))
-    for k in range(5):
-        e0[k] = pose[0, k] - _first_target(ref[:, k], ref0[k], steps[k], n) if n > 0 else math.nan
-        band2[k], band5[k] = 0.02 * abs(e0[k]), 0.05 * abs(e0[k])
-        sign[k] = 1.0 if e0[k] > 0.0 else (-1.0 if e0[k] < 0.0 else 0.0)
-    for j in range(n - 1, -1, -1):
-        for k in range(5):
+    rest = np.empty(m)
+    for k in range(5):              # DOF by DOF: each column a contiguous stream (the campaign's are column-major)
+        e0 = pose[0, k] - _first_target(ref[:, k], ref0[k], steps[k], n) if n > 0 else math.nan
+        band2, band5 = 0.02 * abs(e0), 0.05 * abs(e0)
+        sign = 1.0 if e0 > 0.0 else (-1.0 if e0 < 0.0 else 0.0)
+        value = nxt = past = 0.0
+        last2 = last5 = -1
+        for j in range(n - 1, -1, -1):
             r = _filled(ref[j, k], ref0[k])
-            value[k] = _setpoint_back(r, nxt[k], value[k], steps[k], j == n - 1)
-            nxt[k] = r
-            e = pose[j, k] - value[k]
+            value = _setpoint_back(r, nxt, value, steps[k], j == n - 1)
+            nxt = r
+            e = pose[j, k] - value
             a = abs(e)
-            if last2[k] < 0 and a > band2[k]:
-                last2[k] = j
-            if last5[k] < 0 and a > band5[k]:
-                last5[k] = j
-            past[k] = max(past[k], -sign[k] * e)
+            if last2 < 0 and a > band2:
+                last2 = j
+            if last5 < 0 and a > band5:
+                last5 = j
+            past = max(past, -sign * e)
             if steady_start <= j < steady_stop:
-                rest[k, j - steady_start] = e
-    for k in range(5):
+                rest[j - steady_start] = e
         mean = 0.0
         for j in range(m):
-            mean += rest[k, j]
+            mean += rest[j]
         mean = mean / m if m > 0 else math.nan
         sq = 0.0
         for j in range(m):
-            sq += (rest[k, j] - mean) ** 2
+            sq += (rest[j] - mean) ** 2
         resolution = math.sqrt(sq / m) if m > 0 else math.nan
-        out[k, D_INITIAL] = e0[k]
+        out[k, D_INITIAL] = e0
         out[k, D_RESOLUTION] = resolution
         out[k, D_STEADY_MEAN] = mean
-        if abs(e0[k]) > 10.0 * resolution:
-            out[k, D_SETTLE_2] = _settling(t, last2[k], n)
-            out[k, D_SETTLE_5] = _settling(t, last5[k], n)
-            out[k, D_OVERSHOOT] = past[k] if e0[k] != 0.0 else 0.0
-            out[k, D_OVERSHOOT_PCT] = 100.0 * past[k] / abs(e0[k]) if e0[k] != 0.0 else 0.0
+        if abs(e0) > 10.0 * resolution:
+            out[k, D_SETTLE_2] = _settling(t, last2, n)
+            out[k, D_SETTLE_5] = _settling(t, last5, n)
+            out[k, D_OVERSHOOT] = past if e0 != 0.0 else 0.0
+            out[k, D_OVERSHOOT_PCT] = 100.0 * past / abs(e0) if e0 != 0.0 else 0.0
         else:
             for c in (D_SETTLE_2, D_SETTLE_5, D_OVERSHOOT, D_OVERSHOOT_PCT):
                 out[k, c] = math.nan
@@ -144,46 +144,41 @@ def coil_figures(coil_currents, dac_codes, lsb_v, clamp_v, rate_hz, steady_start
     over the run; at rest (samples steady_start..steady_stop) the rms current and
     volts, the peak |volts|, the standard deviations (the noise about the mean: a
     payload's static current is load, not noise) and the mean square current;
-    the time at the clamp (|volts| within one lsb of clamp_v) over the run.  One
-    pass over the rows, then one over the samples at rest for the deviations."""
+    the time at the clamp (|volts| within one lsb of clamp_v) over the run.  Per
+    coil one pass over its column, then one over its samples at rest for the
+    deviations."""
     n = coil_currents.shape[0]
     m = steady_stop - steady_start
     at_clamp = clamp_v - lsb_v
-    peak_i, peak_v, rest_peak_v = np.zeros(5), np.zeros(5), np.zeros(5)
-    sum_i, sum_v, sq_i, sq_v = np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5)
-    clamp_count = np.zeros(5)
-    for j in range(n):
-        at_rest = steady_start <= j < steady_stop
-        for c in range(5):
+    for c in range(5):              # coil by coil: each column a contiguous stream (the campaign's are column-major)
+        peak_i = peak_v = rest_peak_v = sum_i = sum_v = sq_i = sq_v = clamp_count = 0.0
+        for j in range(n):
             i = coil_currents[j, c]
             v = dac_codes[j, c] * lsb_v
-            peak_i[c] = max(peak_i[c], abs(i))
-            peak_v[c] = max(peak_v[c], abs(v))
+            peak_i = max(peak_i, abs(i))
+            peak_v = max(peak_v, abs(v))
             if abs(v) >= at_clamp:
-                clamp_count[c] += 1.0
-            if at_rest:
-                sum_i[c] += i
-                sum_v[c] += v
-                sq_i[c] += i * i
-                sq_v[c] += v * v
-                rest_peak_v[c] = max(rest_peak_v[c], abs(v))
-    var_i, var_v = np.zeros(5), np.zeros(5)
-    if m > 0:
-        for j in range(steady_start, steady_stop):
-            for c in range(5):
-                var_i[c] += (coil_currents[j, c] - sum_i[c] / m) ** 2
-                var_v[c] += (dac_codes[j, c] * lsb_v - sum_v[c] / m) ** 2
-    for c in range(5):
-        out[c, C_PEAK_I] = peak_i[c]
-        out[c, C_PEAK_V] = peak_v[c]
-        out[c, C_CLAMP_S] = clamp_count[c] / rate_hz
+                clamp_count += 1.0
+            if steady_start <= j < steady_stop:
+                sum_i += i
+                sum_v += v
+                sq_i += i * i
+                sq_v += v * v
+                rest_peak_v = max(rest_peak_v, abs(v))
+        out[c, C_PEAK_I] = peak_i
+        out[c, C_PEAK_V] = peak_v
+        out[c, C_CLAMP_S] = clamp_count / rate_hz
         if m <= 0:                                  # no samples at rest
             for f in (C_REST_RMS_I, C_REST_RMS_V, C_REST_PEAK_V, C_REST_NOISE_V, C_REST_NOISE_I, C_REST_MEAN_SQ_I):
                 out[c, f] = math.nan
             continue
-        out[c, C_REST_RMS_I] = math.sqrt(sq_i[c] / m)
-        out[c, C_REST_RMS_V] = math.sqrt(sq_v[c] / m)
-        out[c, C_REST_PEAK_V] = rest_peak_v[c]
-        out[c, C_REST_NOISE_V] = math.sqrt(var_v[c] / m)
-        out[c, C_REST_NOISE_I] = math.sqrt(var_i[c] / m)
-        out[c, C_REST_MEAN_SQ_I] = sq_i[c] / m
+        var_i = var_v = 0.0
+        for j in range(steady_start, steady_stop):
+            var_i += (coil_currents[j, c] - sum_i / m) ** 2
+            var_v += (dac_codes[j, c] * lsb_v - sum_v / m) ** 2
+        out[c, C_REST_RMS_I] = math.sqrt(sq_i / m)
+        out[c, C_REST_RMS_V] = math.sqrt(sq_v / m)
+        out[c, C_REST_PEAK_V] = rest_peak_v
+        out[c, C_REST_NOISE_V] = math.sqrt(var_v / m)
+        out[c, C_REST_NOISE_I] = math.sqrt(var_i / m)
+        out[c, C_REST_MEAN_SQ_I] = sq_i / m
