@@ -15,7 +15,7 @@ controller:
   reference_rate: {X: 0.03, theta: 0.5, psi: 0.12}
   # X's and Z's ramps accelerate from rest over their first 30 % (a trapezoid): with 250 g
   # from the Table II offsets, over five noise seeds, every DOF's overshoot within 1.1x
-  # empty (X 1.2-1.5x, Z to 1.7x, psi to 2.4x starting at full speed); the +-20 % Monte
+  # empty (X 0.5-1.5x, Z 0.8-1.7x, psi 0.9-2.4x at full speed); the +-20 % Monte
   # Carlo 245/250 (239/250); X and Z settle 7 ms later (0.032, 0.038 s).  theta keeps its
   # full-speed start: accelerating it too overshot 0.24 mrad against 0.17
   reference_acceleration: {X: 0.3, Z: 0.3}
