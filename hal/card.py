@@ -47,8 +47,8 @@ class Card(ABC):
     def n_aux(self):
         return self.aux_size()
 
-    @classmethod
-    def output_timeout_s(cls, config):
+    @property
+    def output_timeout_s(self):
         """After this long without a write the card drives its outputs to 0 V by
         itself (the safety monitor's coil model must know); 0: it holds its last
         output, as a Comedi card does."""

@@ -117,15 +117,15 @@ class SimCard(Card):
         self.watchdog_s = watchdog_s
         self.derived = None
 
-    @classmethod
-    def output_timeout_s(cls, config):
-        return config["hal"]["card_watchdog_ms"] * 1e-3
+    @property
+    def output_timeout_s(self):
+        return self.watchdog_s
 
     @classmethod
     def from_config(cls, config):
         sim = config["sim"]
         return cls(ChannelMap.from_config(config["hal"]), config["plant"], config["loop"]["rate_hz"], sim["substeps"],
-                   sim["seed"], sim["events"], cls.output_timeout_s(config), sim["magnetics"])
+                   sim["seed"], sim["events"], config["hal"]["card_watchdog_ms"] * 1e-3, sim["magnetics"])
 
     def open(self):
         stage, self.derived = build_stage(*self._args)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hal.backends import card_class
+from hal.backends import make_card
 from hal.card import Card
 from hal.channels import ChannelMap
 from maglevd.controllers import bank
@@ -66,7 +66,7 @@ def make_loop(config, card=None, live_switch=False):
     none: the channel map comes from the config and nothing is read)."""
     ch = card.channels if card is not None else ChannelMap.from_config(config["hal"])
     n_aux = card.n_aux if card is not None else 0
-    card_timeout_s = (type(card) if card is not None else card_class(config["hal"]["backend"])).output_timeout_s(config)
+    card_timeout_s = (card if card is not None else make_card(config)).output_timeout_s    # verify: from the config
     entry = controller_entry(config)
     if live_switch:
         gains, state = bank.make_bank_arrays(config)

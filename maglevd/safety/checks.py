@@ -107,13 +107,10 @@ def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, card_timeout, threshold
     watchdog_fired = card_timeout > 0.0 and dt > card_timeout
     for k in range(5):
         u = min(max(volts[k], -clamp), clamp)
+        a = math.exp(-r[k] / ind[k] * card_timeout) if watchdog_fired else state[decay + 1 + k]
+        state[model + k] = a * state[model + k] + (1.0 - a) * k_a * u / r[k]
         if watchdog_fired:                       # held for card_timeout, then 0 V for the rest of dt
-            a = math.exp(-r[k] / ind[k] * card_timeout)
-            state[model + k] = (a * state[model + k] + (1.0 - a) * k_a * u / r[k]) * math.exp(
-                -r[k] / ind[k] * (dt - card_timeout))
-        else:
-            a = state[decay + 1 + k]
-            state[model + k] = a * state[model + k] + (1.0 - a) * k_a * u / r[k]
+            state[model + k] *= math.exp(-r[k] / ind[k] * (dt - card_timeout))
         residual = abs(i_meas[k] - state[model + k])
         bad = residual > threshold + fraction * abs(state[model + k])
         if debounce_time(state, off + k, bad, dt, hold_s) and tripped < 0:
