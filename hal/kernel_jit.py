@@ -23,3 +23,18 @@ from numba import njit
 KERNEL_OPTIONS = {"cache": True, "nogil": True, "_nrt": False}
 
 kernel_jit = njit(**KERNEL_OPTIONS)
+
+# The cycle's call chain (the card's read and write, the stage's advance, the
+# safety step; maglevd.rt.cycle's own closures) is inlined where it is called,
+# in numba's IR.  Numba passes every array as seven scalars, so a call taking
+# the sim card's device (a tuple of 13 arrays) and the cycle's tuples copied
+# ~200 words on the stack, at every level, every sample: a profile of the
+# lockstep cycle (perf, with a map of the compiled functions) put 38 % of its
+# time in that copying.  Inlined, the same code is 1.7x faster and bit-identical
+# (scripts/bench_campaign.py; tests/test_kernel_determinism.py).  Inlining
+# everything was tried too: it took over 10 minutes to compile.  A function
+# compiled with other options (the plant's fastmath) must not be inlined into
+# this one's callers: it would be compiled with the caller's options.
+INLINE_OPTIONS = {**KERNEL_OPTIONS, "inline": "always"}
+
+inlined_kernel_jit = njit(**INLINE_OPTIONS)

@@ -10,7 +10,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from hal.kernel_jit import kernel_jit
+from hal.kernel_jit import inlined_kernel_jit, kernel_jit
 from hal.card import Card
 from hal.channels import ADC_LSB, ADC_MAX, ADC_MIN, DAC_LSB, ChannelMap, volts_to_code
 from hal.rt_clock import monotonic_ns
@@ -35,7 +35,7 @@ TRUTH_FIELDS = (tuple((n, 1) for n in DOF_NAMES) + tuple((n + "_dot", 1) for n i
                 + (("i", len(COIL_NAMES)), ("card_watchdog_trips", 1)))
 
 
-@kernel_jit
+@inlined_kernel_jit
 def _advance(dev, t):
     """Advance the stage to t; if the loop stopped writing for longer than the
     card watchdog's timeout, the outputs went to 0 V at that moment."""
@@ -65,7 +65,7 @@ def _hang(p, ts):
         pass
 
 
-@kernel_jit
+@inlined_kernel_jit
 def sim_read_adc(dev, t, adc_codes, aux):
     p, conv, volts = dev.p, dev.conv, dev.volts
     _advance(dev, t)
@@ -84,7 +84,7 @@ def sim_read_adc(dev, t, adc_codes, aux):
     return 0
 
 
-@kernel_jit
+@inlined_kernel_jit
 def sim_write_dac(dev, t, dac_codes):
     _advance(dev, t)
     for k in range(N_COIL):

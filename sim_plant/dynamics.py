@@ -63,7 +63,7 @@ from sim_plant.layout import (
     Z,
 )
 from sim_plant.magnetics import MU0_OVER_2PI, wire_pair_wrench
-from sim_plant.plant_jit import plant_jit
+from sim_plant.plant_jit import inlined_plant_jit, plant_jit
 
 TWO_PI = 2.0 * math.pi
 # rows of the generalised-force scratch q
@@ -121,7 +121,7 @@ def magnet_offsets(x, p, k):
     return rx, ry, rz, xr, zr, vx, vz
 
 
-@plant_jit
+@inlined_plant_jit
 def magnetic_forces(x, p, q):
     """The magnetic generalised forces on the pose (X, theta, Z, phi, psi), which
     depend on the pose alone: q[0] from the rubber magnets, q[1 + ch] per ampere
@@ -146,7 +146,7 @@ def magnetic_forces(x, p, q):
         add_wrench(q, 1 + ch_stab, c_stab, fx, fz, tx, ty, tz, rx, ry, rz)
 
 
-@plant_jit
+@inlined_plant_jit
 def passive_forces(x, p, q, row):
     """Into q[row]: gravity, eddy-current damping in the aluminium track and the
     mechanical stops at the ends of travel, acting on each magnet (cheap; they
@@ -215,7 +215,7 @@ def derivative(x, p, t, amp_in, dxdt, q):
     rates(x, p, t, amp_in, dxdt, q)
 
 
-@plant_jit
+@inlined_plant_jit
 def rates(x, p, t, amp_in, dxdt, q):
     """dx/dt given the magnetic forces already in q[0:6] (magnetic_forces):
     the passive forces are evaluated here, at x."""

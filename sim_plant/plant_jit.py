@@ -1,5 +1,5 @@
 """The compile options of the plant's hot kernels (dynamics, magnetics, RK4):
-hal.kernel_jit's, and fastmath.
+hal.kernel_jit's, and fastmath; inlined_plant_jit also inlines.
 
 fastmath lets LLVM contract multiply-adds and use approximate reciprocals
 and library functions: the derivative is about 18 % faster
@@ -16,8 +16,12 @@ this way: `maglevd replay --verify` re-runs them bit for bit.
 """
 from numba import njit
 
-from hal.kernel_jit import KERNEL_OPTIONS
+from hal.kernel_jit import INLINE_OPTIONS, KERNEL_OPTIONS
 
 FASTMATH = {"contract", "arcp", "nsz", "afn"}
 
 plant_jit = njit(**KERNEL_OPTIONS, fastmath=FASTMATH)
+
+# the integrator's own callees (rates, four times a step, and the forces) are
+# inlined into it: hal.kernel_jit says why, and why only between plant kernels
+inlined_plant_jit = njit(**INLINE_OPTIONS, fastmath=FASTMATH)

@@ -14,7 +14,7 @@ so a caller can drive it in lockstep or by the wall clock alike.
 """
 import numpy as np
 
-from hal.kernel_jit import kernel_jit
+from hal.kernel_jit import inlined_kernel_jit, kernel_jit
 from sim_plant.integrator import rk4_step
 from sim_plant.layout import (
     CUR,
@@ -44,7 +44,7 @@ if N_SENSOR != N_COIL:                  # read_sensors pairs gap sensor j with c
     raise ImportError("read_sensors pairs gap sensor j with current monitor j")
 
 
-@kernel_jit
+@inlined_kernel_jit
 def advance(x, p, clock, events, cursor, work, q, amp_in, t_target):
     """Integrate in fixed steps until the next step would pass t_target.
 

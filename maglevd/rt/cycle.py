@@ -17,7 +17,7 @@ from types import SimpleNamespace
 
 from numba import njit
 
-from hal.kernel_jit import KERNEL_OPTIONS
+from hal.kernel_jit import INLINE_OPTIONS, KERNEL_OPTIONS
 
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
 from maglevd.rt.kinematics import pose_from_gaps
@@ -26,14 +26,14 @@ from maglevd.safety.monitor import S_LATCH, SAFE_CODE, latch, outputs_safe, safe
 from maglevd.safety.park import park_outputs, park_shift
 
 
-def closure_jit(tag):
-    """hal.kernel_jit's options, uncached, for a closure, its qualified name made unique by tag: numba
+def closure_jit(tag, inline=False):
+    """hal.kernel_jit's options (inline: inlined_kernel_jit's), uncached, for a closure, its qualified name made unique by tag: numba
     names compiled code by module and qualified name, and two cached entry
     modules whose closures had the same name would resolve each other's symbols
     once both are loaded in one process."""
     def jit(f):
         f.__qualname__ = f"{f.__qualname__}[{tag}]"
-        return njit(**{**KERNEL_OPTIONS, "cache": False})(f)
+        return njit(**{**(INLINE_OPTIONS if inline else KERNEL_OPTIONS), "cache": False})(f)
     return jit
 
 
@@ -43,8 +43,9 @@ def make_cycle(read_adc, write_dac, control, tag):
     kernels (read_adc and write_dac may be None where only recompute_dac is used);
     tag: unique for this set of kernels (maglevd.rt.entry passes its module name)."""
     jit = closure_jit(tag)
+    inlined = closure_jit(tag, inline=True)        # inlined where called: hal.kernel_jit
 
-    @jit
+    @inlined
     def controller_outputs(io, ctrl, safety, adc, si, pose, volts, dac, t, seq):
         """ADC codes -> SI -> pose -> controller -> safety -> DAC codes: the part of
         the cycle that `maglevd replay --verify` re-runs on logged ADC codes.
@@ -68,7 +69,7 @@ def make_cycle(read_adc, write_dac, control, tag):
             outputs_safe(sstate)
         return fault
 
-    @jit
+    @inlined
     def control_cycle(dev, io, ctrl, safety, buf, t, seq, row):
         """One sample at time t; the sample is written into row; returns the fault code."""
         gains, state = ctrl

@@ -6,7 +6,7 @@ safe state imposed on the outputs until a reset that finds the cause gone.
 """
 import numpy as np
 
-from hal.kernel_jit import kernel_jit
+from hal.kernel_jit import inlined_kernel_jit, kernel_jit
 from hal.stage_names import DOF_NAMES
 from maglevd.rt.array_layout import ArrayLayout
 from maglevd.safety import checks, faults
@@ -99,7 +99,7 @@ def latch(state, code, channel, seq):
         state[S_SAMPLE] = seq
 
 
-@kernel_jit
+@inlined_kernel_jit
 def safety_step(adc, adc_lsb, si, pose, volts, lim, state, seq, t):
     """Run every check on this sample (adc: codes, adc_lsb: volts per code, t: its
     time); returns the latched fault code (0: none)."""
