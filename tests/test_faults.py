@@ -10,6 +10,7 @@ import pytest
 from hal.channels import ChannelMap
 from hal.sim_card import WATCHDOG, WD_TRIPS, SimCard
 from maglevd.config.loader import defaults, load
+from maglevd.safety import faults
 from maglevd.tools.offline_sim import run_sim
 from tests.conftest import REPO
 from tests.mcap_read import read_log
@@ -97,3 +98,63 @@ def test_the_coil_check_waits_its_time_not_its_samples(compiled):
     assert first == 20 and tripped[first] == 2
     first, _ = run(8e-3, 1)                               # one reading after an 8 ms stall: seen, not held
     assert first is None
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_coil_check_tolerates_a_coil_20_percent_off_its_model_but_not_an_open_one(compiled):
+    """The coil check's limits on a coil the Monte Carlo can draw, R 20 % low and
+    L 20 % high (time constant 1.5x the model's): healthy, it is not a fault
+    under a command reversing every 1.5 ms or a held one; open, or with its
+    amplifier stuck at the clamp, it trips within 3 ms of a held command (what
+    the tolerance that scales with the larger current must still catch; the run
+    that tripped without it is the next test)."""
+    from maglevd.safety import checks
+    check = checks.coil_mismatch if compiled else checks.coil_mismatch.py_func
+    r, ind, k_a, dt = np.full(5, 8.017), np.full(5, 3.752e-3), 1.0, 5e-5
+    r_true, ind_true = 0.8 * r, 1.2 * ind
+
+    def reversing(s):
+        return 9.0 if (s * dt) % 3e-3 < 1.5e-3 else -9.0
+
+    def run(kind, command, n=600):
+        state, i_true = np.zeros(32), np.zeros(5)
+        for s in range(n):
+            volts = np.full(5, command(s))
+            i_true += dt * (k_a * volts - r_true * i_true) / ind_true     # the plant's coil (Euler, dt << L/R)
+            i_meas = i_true.copy()
+            if kind == "open":
+                i_meas[:] = 0.0
+            elif kind == "stuck":
+                i_meas[:] = k_a * 9.0 / r_true
+            if check(i_meas, volts, r, ind, k_a, 9.0, dt, 0.0, 0.05, 0.5, 2e-3, state, 0, 10, 20) >= 0:
+                return s * dt
+        return None
+    assert run("healthy", reversing) is None
+    assert run("healthy", lambda s: 2.0) is None
+    for kind in ("open", "stuck"):
+        t = run(kind, lambda s: 2.0)
+        assert t is not None and t < 3e-3, (kind, t)
+
+
+def test_a_pid_fast_monte_carlo_run_with_a_cool_slow_coil_is_not_faulted():
+    """configs/pid_fast.yaml from the Table II offsets with 210 g, ID's coil 20 %
+    below its model's R and 18 % above its L (run 61 of the fast PID's +-20 %
+    Monte Carlo, seed 2026, its noise seed 941094759): the release drove ID through zero while its lagging
+    current was 0.05 A + half the model's current away from the model for 2 ms,
+    and the monitor latched coil_mismatch on ID at sample 149.  Its tolerance now
+    scales with the larger of the measured and the modelled current."""
+    from maglevd.campaign.run_one import simulate
+    import yaml
+    init = yaml.safe_load(open(os.path.join(REPO, "configs", "table2.yaml")))["plant"]["initial"]
+    config = load(os.path.join(REPO, "configs", "pid_fast.yaml"),
+                  [f"plant.initial.{k}={v}" for k, v in init.items()]
+                  + ["plant.payload_mass=0.21007554702185022", "plant.magnet_br=0.982275813325925",
+                     "plant.coil_resistance=[52.92438168744588, 41.98472994276169, 17.417999136659887, "
+                     "6.856627064848618, 6.432046937470194]",
+                     "plant.coil_inductance=[0.031607929532191104, 0.030029205487878602, 0.0074875729482136374, "
+                     "0.004184652120453372, 0.0044269340497711486]",
+                     "plant.sensor_offsets=[4.496893040830744e-06, -1.3768766325434883e-05, 3.3037614216757495e-06, "
+                     "-1.9662864555874397e-05, -1.1133862374286629e-05]",
+                     "controller.reference_rate.Z=0.018", "sim.seed=941094759"])
+    _, loop = simulate(config, 0.05)
+    assert faults.describe(loop.safety[1]) is None

@@ -89,7 +89,9 @@ def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, card_timeout, threshold
                   decay):
     """Each coil's measured current against an RL model (paper 001 eq. 8-9) driven
     by the commanded amplifier input: an open coil or a stuck amplifier shows as
-    a residual beyond threshold + fraction * |model| for hold_s seconds.
+    a residual beyond threshold + fraction * max(|model|, |measured|) for hold_s
+    seconds (the larger of the two: a healthy coil off the model's R and L lags
+    it through the model's zero crossings, where |model| alone is near 0).
     dt is the real time since the previous sample (a late cycle held the output
     longer, and the model must see that too); when dt exceeds card_timeout (> 0:
     the card's own watchdog) the card drove 0 V after card_timeout, and so does the
@@ -112,7 +114,7 @@ def coil_mismatch(i_meas, volts, r, ind, k_a, clamp, dt, card_timeout, threshold
         if watchdog_fired:                       # held for card_timeout, then 0 V for the rest of dt
             state[model + k] *= math.exp(-r[k] / ind[k] * (dt - card_timeout))
         residual = abs(i_meas[k] - state[model + k])
-        bad = residual > threshold + fraction * abs(state[model + k])
+        bad = residual > threshold + fraction * max(abs(state[model + k]), abs(i_meas[k]))
         if debounce_time(state, off + k, bad, dt, hold_s) and tripped < 0:
             tripped = k
     return tripped

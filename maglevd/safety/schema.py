@@ -16,10 +16,12 @@ SECTIONS = {
         "travel": {name: _pos(value, dof_unit(name), "pose limit") for name, value in zip(DOF_NAMES, _TRAVEL)},
         "travel_samples": Param(10, "int", "", "consecutive samples beyond the limits", min=1),
         "coil_threshold_a": _pos(0.05, "A", "current monitor vs RL model residual that counts"),
-        "coil_fraction": Param(0.5, "float", "", "plus this fraction of the modelled current: a coil "
-                               "whose R and L are 20 % off the model's carries that much more or less in a fast "
-                               "transient (0.35 tripped 2 of 500 Monte Carlo runs: README, Robustness); an open "
-                               "coil still leaves the whole modelled current", min=0.0),
+        "coil_fraction": Param(0.5, "float", "", "plus this fraction of the larger of the modelled and "
+                               "the measured current: a coil whose R and L are 20 % off the model's carries that "
+                               "much more or less in a fast transient, and lags through the model's zero crossings "
+                               "(0.35 tripped 2 of 500 Monte Carlo runs; the modelled current alone, 1 of 500: "
+                               "README, Robustness); an open coil still leaves the whole modelled current, an "
+                               "amplifier stuck at the clamp the whole measured one", min=0.0),
         "coil_ms": _pos(2.0, "ms", "how long the residual must persist"),
         "rearm_s": Param(0.5, "float", "s", "after a reset, range, stuck and travel are not checked this long "
                          "(the carrier lifts off its stops)", min=0.0),
