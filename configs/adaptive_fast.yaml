@@ -20,12 +20,17 @@ loop:
   rate_hz: 20000
 controller:
   type: adaptive
-  reference_rate: {X: 0.04, theta: 0.5, psi: 0.15}   # psi: at the default law's 0.18 rad/s, 250 g overshot 0.27 mrad
+  reference_rate: {X: 0.04, theta: 0.5, Z: 0.018, psi: 0.15}   # psi: at the default law's 0.18 rad/s, 250 g overshot 0.27 mrad
+  # Z at 18 mm/s, not the default 22.5: the Monte Carlo's misses were Z and psi settling in
+  # 0.051-0.081 s with 0.20-0.25 kg on magnets 4-20 % weak, the loaded carrier braked too late
+  # at the end of a faster ramp.  configs/campaigns/robustness_adaptive_fast.yaml: 250/250 and
+  # 249/250 on seeds 2026 and 7 (246, 246 at 22.5), Z settling 0.042 s empty instead of 0.034
+  # (README, Robustness)
   # X's, theta's and Z's ramps accelerate from rest over their first 30 % (a trapezoid; X
   # at 40 mm/s for about the same time): with 250 g from the Table II offsets X overshoots
   # 0.34 um against 0.37 empty (0.57 against 0.37 starting at full speed) and Z 0.97
   # against 0.72 um (0.59 against 0.23); over five noise seeds X 0.8-0.9x empty (0.9-2.2x
-  # at full speed) and Z 1.2-1.8x (3.6-56x).  The +-20 % Monte Carlo: 245/250 (238/250;
+  # at full speed) and Z 1.2-1.8x (3.6-56x).  The +-20 % Monte Carlo, Z then at 22.5 mm/s: 245/250 (238/250;
   # 243/250 with phi and psi accelerating too, which costs them 9 ms of settling).  Z
   # settles 7 ms later (0.034 s).  The default designs start at full speed (README)
   reference_acceleration: {X: 0.3, theta: 0.3, Z: 0.3, phi: 0.0, psi: 0.0}

@@ -12,11 +12,15 @@ loop:
   rate_hz: 20000
 controller:
   type: pid
-  reference_rate: {X: 0.03, theta: 0.5, psi: 0.12}
+  reference_rate: {X: 0.03, theta: 0.5, Z: 0.018, psi: 0.12}
+  # Z at 18 mm/s, not the default 22.5: the Monte Carlo's misses were Z and psi settling in
+  # 0.051-0.079 s with 0.22-0.25 kg on magnets 4-20 % weak.  configs/campaigns/
+  # robustness_pid_fast.yaml: 250/250 and 249/250 on seeds 2026 and 7 (248, 246 at 22.5), Z
+  # settling 0.040 s empty instead of 0.038 (README, Robustness)
   # X's and Z's ramps accelerate from rest over their first 30 % (a trapezoid): with 250 g
   # from the Table II offsets, over five noise seeds, every DOF's overshoot within 1.1x
   # empty (X 0.5-1.5x, Z 0.8-1.7x, psi 0.9-2.4x at full speed); the +-20 % Monte
-  # Carlo 245/250 (239/250); X and Z settle 7 ms later (0.032, 0.038 s).  theta keeps its
+  # Carlo, Z then at 22.5 mm/s, 245/250 (239/250); X and Z settle 7 ms later (0.032, 0.038 s).  theta keeps its
   # full-speed start: accelerating it too overshot 0.24 mrad against 0.17
   reference_acceleration: {X: 0.3, Z: 0.3}
   partition: kinematic

@@ -1,5 +1,6 @@
 """Campaigns: the spec's expansion, limits and yield, and real campaigns on Dask (an
 embedded LocalCluster, and a `dask scheduler` + `dask worker` started here)."""
+import glob
 import json
 import os
 import signal
@@ -477,3 +478,14 @@ def test_the_embedded_clusters_workers_keep_glibcs_adaptive_malloc(monkeypatch):
     finally:
         client.close()
         client.cluster.close()
+
+
+@pytest.mark.parametrize("spec", sorted(glob.glob(os.path.join(REPO, "configs", "campaigns", "*.yaml"))),
+                         ids=os.path.basename)
+def test_every_shipped_campaign_spec_expands_to_valid_runs(spec):
+    """The example specs in configs/campaigns are what the README tells people to
+    run: each expands, every run validated as `maglevd sim` would (an unknown or
+    out-of-bounds key would stop it with exit 2), and none of them is invalid."""
+    camp = load_campaign(spec)
+    assert camp.runs and all(r.config is not None for r in camp.runs), \
+        [r.invalid for r in camp.runs if r.config is None][:3]
