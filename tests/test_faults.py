@@ -145,7 +145,8 @@ def test_a_pid_fast_monte_carlo_run_with_a_cool_slow_coil_is_not_faulted():
     scales with the larger of the measured and the modelled current."""
     from maglevd.campaign.run_one import simulate
     import yaml
-    init = yaml.safe_load(open(os.path.join(REPO, "configs", "table2.yaml")))["plant"]["initial"]
+    with open(os.path.join(REPO, "configs", "table2.yaml")) as f:
+        init = yaml.safe_load(f)["plant"]["initial"]
     config = load(os.path.join(REPO, "configs", "pid_fast.yaml"),
                   [f"plant.initial.{k}={v}" for k, v in init.items()]
                   + ["plant.payload_mass=0.21007554702185022", "plant.magnet_br=0.982275813325925",
@@ -155,6 +156,6 @@ def test_a_pid_fast_monte_carlo_run_with_a_cool_slow_coil_is_not_faulted():
                      "0.004184652120453372, 0.0044269340497711486]",
                      "plant.sensor_offsets=[4.496893040830744e-06, -1.3768766325434883e-05, 3.3037614216757495e-06, "
                      "-1.9662864555874397e-05, -1.1133862374286629e-05]",
-                     "controller.reference_rate.Z=0.018", "sim.seed=941094759"])
+                     "sim.seed=941094759"])             # pid_fast.yaml ramps Z at 18 mm/s itself
     _, loop = simulate(config, 0.05)
     assert faults.describe(loop.safety[1]) is None
