@@ -10,6 +10,10 @@ Prints:
   the same runs back to back in one process, then as a campaign on an embedded
     LocalCluster of --workers processes: throughput ratio, and the campaign's wall
     time against the ideal (simulated time / per-core speed / workers)
+  what this machine gives in parallel beside them: plain processes (no Dask) running
+    the same runs, and the loop alone on every core at once; how much of the
+    campaign's wall time its workers spent inside runs, and a run's time in a worker
+    against its time in one process
 """
 import argparse
 import os
@@ -77,6 +81,34 @@ def plain_processes(spec, workers, seconds):
     return max(float(p.communicate()[0]) for p in procs)
 
 
+LOOP_EVERY_CORE = ("import sys, time, statistics\n"
+                   "from maglevd.config.loader import load\n"
+                   "from maglevd.campaign.run_one import simulate_figure_columns\n"
+                   "c = load('configs/default.yaml', ['plant.initial.X=5.0e-4'])\n"
+                   "simulate_figure_columns(c, 0.05, reuse=True)\n"
+                   "sys.stdout.write('ready\\n'); sys.stdout.flush(); sys.stdin.readline()\n"
+                   "w = []\n"
+                   "for _ in range(3):\n"
+                   "    t0 = time.perf_counter(); simulate_figure_columns(c, 1.0, reuse=True)\n"
+                   "    w.append(time.perf_counter() - t0)\n"
+                   "print(1 / statistics.median(w))\n")
+
+
+def loop_on_every_core(workers):
+    """The loop alone (x real time, median of 3 s a process) in `workers` processes
+    at once: the per-core speed this machine gives when every core computes, which
+    the loop alone on one core with the others idle overstates (shared L3, memory,
+    the host)."""
+    procs = [subprocess.Popen([sys.executable, "-c", LOOP_EVERY_CORE], cwd=REPO, stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True) for _ in range(workers)]
+    for p in procs:
+        p.stdout.readline()
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    return statistics.mean(float(p.communicate()[0]) for p in procs)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=400)
@@ -134,6 +166,7 @@ def main():
         # falls on all of them: one process back to back, plain processes, the campaign;
         # and the loop's own speed beside them (the ideal the campaign is held to)
         serial, plain, campaign, loop_speed, chunk_speed, first = [], [], [], [], [], []
+        every_core, inside, run_ratio = [], [], []
         for k in range(a.rounds):
             t0 = time.perf_counter()
             for r in camp.runs:
@@ -145,7 +178,13 @@ def main():
             run_campaign(camp, store, client, batch_size=a.batch,
                          on_rows=lambda done, failed: first.append(time.perf_counter() - t0) if done and len(first) == k else None)
             campaign.append(time.perf_counter() - t0)
-            n_rows = len(store.rows())
+            rows = store.rows()
+            n_rows = len(rows)
+            # where the campaign's wall time went: inside the runs (their own wall_s, per worker)
+            # or around them (Dask, the client); and a run in a worker against one in one process
+            inside.append(sum(r["wall_s"] for r in rows) / a.workers / campaign[-1])
+            run_ratio.append(statistics.median(r["wall_s"] for r in rows) / (serial[-1] / len(camp.runs)))
+            every_core.append(loop_on_every_core(a.workers))
             # the loop alone two ways: into whole rows (maglevd sim) and in the campaign's chunks;
             # the ideal takes the faster
             w, wc = [], []
@@ -191,6 +230,16 @@ def main():
     print(f"  {a.workers} plain processes at once, no Dask, each its share back to back: {plain_s:6.2f} s, "
           f"{serial_s / plain_s:.2f}x one process: what this machine gives in parallel; the campaign reaches "
           f"{100 * plain_s / campaign_s:.0f} % of it; plain against the ideal {100 * (plain_s / ideal - 1):+.0f} %")
+    per_core_all = statistics.median(every_core)
+    ideal_all = sim_total / per_core_all / a.workers
+    print(f"  the loop alone on all {a.workers} cores at once: {per_core_all:.1f}x real time per core "
+          f"({100 * (per_core_all / per_core - 1):+.0f} % against one core with the others idle; rounds "
+          + ", ".join(f"{x:.1f}" for x in every_core) + f"); the campaign against that ideal "
+          f"{ideal_all:.2f} s: {100 * (campaign_s / ideal_all - 1):+.1f} %")
+    print(f"  the campaign's wall time inside the runs (their wall_s per worker): {100 * statistics.median(inside):.0f} %"
+          f" (rounds " + ", ".join(f"{100 * x:.0f}" for x in inside) + "); a run in a worker takes "
+          f"{statistics.median(run_ratio):.2f}x its time in one process (median run; rounds "
+          + ", ".join(f"{x:.2f}" for x in run_ratio) + ")")
     print(f"  the workers' warm-up before the first round (kernels from the cache): {warm_s:.1f} s")
 
 if __name__ == "__main__":
