@@ -1,7 +1,8 @@
 """The sample log: loop rows -> MCAP chunks, on a background thread.
 
 `SampleLog` owns an McapLogWriter with the maglevd channels registered
-(maglevd.log.format).  Controllers: a list of LoggedController; with more
+(maglevd.log.format).  Controllers: a list of LoggedController
+(maglevd.rt.sample_row); with more
 than one (the daemon's bank), each row's active controller index picks the
 topic its state goes to, so a block is split where the controller switched.  `submit(rows)` hands a block of loop rows to a writer
 thread; encoding, compression (which releases the GIL) and the file write run
@@ -11,7 +12,6 @@ and finishes the file.  A write error is re-raised on the next submit/close.
 """
 import queue
 import threading
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,14 +32,6 @@ from maglevd.log.format import (
 )
 from maglevd.log.mcap_writer import McapLogWriter
 from maglevd.log.writer_nice import WriterNice
-
-
-@dataclass(frozen=True)
-class LoggedController:
-    name: str            # topic /maglev/controller/<name>
-    state_layout: object
-    offset: int = 0      # where its state starts in the row's ctrl block
-    index: int = 0       # the bank index that selects it (when active_col is set)
 
 
 class SampleLog:

@@ -7,7 +7,18 @@ Codes are exact integers in float64.  The logger turns rows into
 /maglev/sample, /sim/truth (from aux) and /maglev/controller (the controller's
 state after the sample) messages.
 """
+from dataclasses import dataclass
+
 T, SEQ = 0, 1
+
+
+@dataclass(frozen=True)
+class LoggedController:
+    """A controller whose state the row's ctrl block carries, and the log records."""
+    name: str            # topic /maglev/controller/<name>
+    state_layout: object
+    offset: int = 0      # where its state starts in the row's ctrl block
+    index: int = 0       # the bank index that selects it (when active_col is set)
 
 
 class RowLayout:

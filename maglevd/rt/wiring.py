@@ -20,14 +20,12 @@ import numpy as np
 from hal.backends import make_card
 from hal.card import Card
 from hal.channels import ChannelMap
-from maglevd.controllers import bank
 from maglevd.controllers.registry import controller_entry, has_common_state, make_arrays
 from maglevd.controllers.table import CONTROLLERS
-from maglevd.log.sample_log import LoggedController
 from maglevd.rt import shared as sh
 from maglevd.rt.entry import entry_points
 from maglevd.rt.kinematics import geometry
-from maglevd.rt.sample_row import RowLayout
+from maglevd.rt.sample_row import LoggedController, RowLayout
 from maglevd.safety.monitor import build_limits, new_state
 
 
@@ -69,6 +67,7 @@ def make_loop(config, card=None, live_switch=False):
     card_timeout_s = (card if card is not None else make_card(config)).output_timeout_s    # verify: from the config
     entry = controller_entry(config)
     if live_switch:
+        from maglevd.controllers import bank     # here: 26 ms of every other process's start
         gains, state = bank.make_bank_arrays(config)
         control = bank.step
         logged = [LoggedController(c.name, c.module.STATE, bank.S_BOUNDS[k], k)
