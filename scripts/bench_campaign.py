@@ -181,7 +181,7 @@ def main():
             rows = store.rows()
             n_rows = len(rows)
             # where the campaign's wall time went: inside the runs (their own wall_s, per worker)
-            # or around them (Dask, the client); and a run in a worker against one in one process
+            # or around them (Dask, the client); and the median run in a worker against the mean one back to back
             inside.append(sum(r["wall_s"] for r in rows) / a.workers / campaign[-1])
             run_ratio.append(statistics.median(r["wall_s"] for r in rows) / (serial[-1] / len(camp.runs)))
             every_core.append(loop_on_every_core(a.workers))
@@ -237,8 +237,8 @@ def main():
           + ", ".join(f"{x:.1f}" for x in every_core) + f"); the campaign against that ideal "
           f"{ideal_all:.2f} s: {100 * (campaign_s / ideal_all - 1):+.1f} %")
     print(f"  the campaign's wall time inside the runs (their wall_s per worker): {100 * statistics.median(inside):.0f} %"
-          f" (rounds " + ", ".join(f"{100 * x:.0f}" for x in inside) + "); a run in a worker takes "
-          f"{statistics.median(run_ratio):.2f}x its time in one process (median run; rounds "
+          f" (rounds " + ", ".join(f"{100 * x:.0f}" for x in inside) + "); the median run in a worker takes "
+          f"{statistics.median(run_ratio):.2f}x the mean run back to back in one process (rounds "
           + ", ".join(f"{x:.2f}" for x in run_ratio) + ")")
     print(f"  the workers' warm-up before the first round (kernels from the cache): {warm_s:.1f} s")
 
