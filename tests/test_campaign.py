@@ -93,6 +93,18 @@ def test_a_bad_spec_exits_2_naming_the_key(tmp_path, design, message):
     assert not (tmp_path / "out" / "results").exists() or not os.listdir(tmp_path / "out" / "results")
 
 
+def test_the_report_gives_each_workers_runs_and_their_time():
+    from maglevd.campaign.analysis import analyse, format_text
+    done = [("b:2", 0.02), ("a:1", 0.01), ("a:1", 0.03), ("a:1", 0.02)]
+    rows = [{"run_id": k, "seed": k, "invalid": "", "worker": w, "wall_s": t} for k, (w, t) in enumerate(done)]
+    rows.append({"run_id": 4, "seed": 4, "invalid": "the simulated stage: bad", "worker": "c:3", "wall_s": 0.001})
+    rep = analyse(rows, {"runs": 5, "keys": [], "limits": []})
+    assert [(w["worker"], w["runs"]) for w in rep["workers"]] == [("a:1", 3), ("b:2", 1)]   # most runs first
+    assert rep["workers"][0]["run_s"] == pytest.approx(0.06) and rep["workers"][0]["median_run_s"] == pytest.approx(0.02)
+    text = format_text(rep)
+    assert "a:1" in text and "3 runs" in text and "c:3" not in text      # an invalid run ran nothing
+
+
 def test_limits_and_the_clopper_pearson_interval():
     lims = parse_limits(["settling_5pct_s.X <= 0.05", "fault == none", "overshoot_pct.Z < 10"])
     row = {"settling_5pct_s.X": 0.04, "fault": "none", "overshoot_pct.Z": float("nan")}
@@ -148,6 +160,8 @@ def test_a_campaign_on_the_embedded_cluster_and_rerun_bit_exact(tmp_path):
     assert r.returncode == 0 and "6 of 6 runs finished, 0 invalid" in r.stdout and "Clopper-Pearson" in r.stdout
     rep = json.loads(maglevd("campaign", "report", str(out), "--json").stdout)
     assert [lim["limit"] for lim in rep["limits"]] == LIMITS
+    assert sum(w["runs"] for w in rep["workers"]) == 6                     # every run, by the worker that ran it
+    assert {w["worker"] for w in rep["workers"]} == {row["worker"] for row in rows}
     # any row again, bit-exactly, as `maglevd sim` + `maglevd report` compute it
     r = maglevd("campaign", "rerun", str(out), "4", "--out", str(tmp_path / "run4.mcap"))
     assert r.returncode == 0, r.stdout + r.stderr

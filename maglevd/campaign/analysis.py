@@ -1,7 +1,8 @@
 """What a finished campaign says: yield per spec line (Clopper-Pearson interval),
 the worst run per limited metric with its parameters, and which parameter matters
 most (Spearman rank correlation and PRCC, the partial rank correlation with the
-other keys' effect removed, of each varied key with each limited metric)."""
+other keys' effect removed, of each varied key with each limited metric); and
+per worker the runs it did and the time they took (a slow or idle node shows)."""
 import math
 
 import numpy as np
@@ -57,7 +58,20 @@ def analyse(rows, meta):
         out["payload_held"] = payload_held(valid, params, limits)
     if meta.get("saltelli"):
         out["sobol"] = sobol(rows, meta["saltelli"], [lim.metric for lim in limits if not isinstance(lim.value, str)])
+    out["workers"] = workers(valid)
     return out
+
+
+def workers(rows):
+    """Per worker (the rows' `worker`, host:pid) its runs, the time they took (their
+    wall_s summed) and its median run, most runs first: on a cluster a slow node's
+    median stands out, an idle one has few runs."""
+    by = {}
+    for r in rows:
+        if r.get("worker") and _is_num(r.get("wall_s")):
+            by.setdefault(r["worker"], []).append(r["wall_s"])
+    return [{"worker": w, "runs": len(t), "run_s": float(sum(t)), "median_run_s": float(np.median(t))}
+            for w, t in sorted(by.items(), key=lambda kv: (-len(kv[1]), kv[0]))]
 
 
 def categorical_groups(rows, values, meta):
@@ -257,6 +271,11 @@ def format_text(rep):
         for i in s.get("indices", []):
             lines.append(f"  {i['param']:28s} {i['first']:6.3f} [{i['first_ci'][0]:.2f}, {i['first_ci'][1]:.2f}]   "
                          f"{i['total']:6.3f} [{i['total_ci'][0]:.2f}, {i['total_ci'][1]:.2f}]")
+    if rep.get("workers"):
+        lines.append("per worker (host:pid): runs, their time (the rows' wall_s summed), the median run")
+        for w in rep["workers"]:
+            lines.append(f"  {w['worker']:40s} {w['runs']:6d} runs  {w['run_s']:9.2f} s  "
+                         f"{1e3 * w['median_run_s']:8.1f} ms")
     return "\n".join(lines)
 
 
