@@ -27,9 +27,9 @@
 nominal design (the default gains are designed for the nominal plant) unless
 `controller.*` keys are varied; that is what robustness means here.
 """
-import copy
 import hashlib
 import os
+import pickle
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -274,7 +274,9 @@ def _saltelli(keys, ppfs, n, seed):
 def make_run(base, params, run_id, seed, strict):
     """The Run of a design point: the base config with params and sim.seed applied and
     validated; strict: a bad value raises ConfigError, else the run is marked invalid."""
-    config = copy.deepcopy(base)
+    # a pickle round trip: the same copy of plain data as copy.deepcopy, in C (400 runs of
+    # the default config: 0.7 s of deepcopy's Python before a campaign could start)
+    config = pickle.loads(pickle.dumps(base, protocol=pickle.HIGHEST_PROTOCOL))
     try:
         for key, value in params.items():
             apply_param(config, key, value, f"design: {key}")
