@@ -17,7 +17,7 @@ from types import SimpleNamespace
 
 from numba import njit
 
-from hal.kernel_jit import INLINE_OPTIONS, KERNEL_OPTIONS
+from hal.kernel_jit import INLINE_OPTIONS, KERNEL_OPTIONS, kernel_jit
 
 from hal.channels import ADC_LSB, adc_codes_to_si, volts_to_dac_codes
 from maglevd.rt.kinematics import pose_from_gaps
@@ -38,8 +38,7 @@ def closure_jit(tag, inline=False):
 
 
 def make_cycle(read_adc, write_dac, control, tag):
-    """controller_outputs, control_cycle, recompute_dac, run_lockstep and
-    run_lockstep_columns for these
+    """controller_outputs, control_cycle, recompute_dac and run_lockstep for these
     kernels (read_adc and write_dac may be None where only recompute_dac is used);
     tag: unique for this set of kernels (maglevd.rt.entry passes its module name)."""
     jit = closure_jit(tag)
@@ -127,20 +126,14 @@ def make_cycle(read_adc, write_dac, control, tag):
             seq = first_seq + k
             control_cycle(dev, io, ctrl, safety, buf, seq / rate_hz, seq, rows[k])
 
-    @jit
-    def run_lockstep_columns(dev, io, ctrl, safety, buf, rate_hz, chunk, index, columns):
-        """columns.shape[0] cycles as run_lockstep from seq 0, chunk.shape[0] rows at a
-        time into chunk, keeping of each row only columns[k, c] = row[index[c]]
-        (NaN where index[c] < 0): a campaign run's figure columns with one call
-        from Python, and its rows never written out of the cache."""
-        n, m = columns.shape[0], chunk.shape[0]
-        for k0 in range(0, n, m):
-            rows = chunk[:min(m, n - k0)]
-            run_lockstep(dev, io, ctrl, safety, buf, rate_hz, k0, rows)
-            for k in range(rows.shape[0]):
-                for c in range(index.shape[0]):
-                    columns[k0 + k, c] = rows[k, index[c]] if index[c] >= 0 else math.nan
-
     return SimpleNamespace(controller_outputs=controller_outputs, control_cycle=control_cycle,
-                           recompute_dac=recompute_dac, run_lockstep=run_lockstep,
-                           run_lockstep_columns=run_lockstep_columns)
+                           recompute_dac=recompute_dac, run_lockstep=run_lockstep)
+
+
+@kernel_jit
+def gather_columns(rows, index, columns, first):
+    """columns[first + k, c] = rows[k, index[c]] (NaN where index[c] < 0): the
+    figure columns of a chunk of rows (the entry module's run_lockstep_columns)."""
+    for k in range(rows.shape[0]):
+        for c in range(index.shape[0]):
+            columns[first + k, c] = rows[k, index[c]] if index[c] >= 0 else math.nan
