@@ -56,6 +56,20 @@ def start_to_first_sample():
     return statistics.median(t for t, _ in times), statistics.median(t for _, t in times)
 
 
+def at_once(script, argvs):
+    """Run `script` in one process per argv (a list of arguments each), released
+    together once every one is compiled (from the cache) and waiting; returns
+    what each printed, as floats."""
+    procs = [subprocess.Popen([sys.executable, "-c", script, *argv], cwd=REPO, stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True) for argv in argvs]
+    for p in procs:
+        p.stdout.readline()                      # 'ready'
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    return [float(p.communicate()[0]) for p in procs]
+
+
 PLAIN = ("import sys, time\n"
          "from maglevd.campaign.run_one import run_config\n"
          "from maglevd.campaign.spec import load_campaign\n"
@@ -71,14 +85,7 @@ PLAIN = ("import sys, time\n"
 def plain_processes(spec, workers, seconds):
     """Wall time of `workers` plain processes (no Dask) running their share of the
     runs at once, from a common start: the most this machine gives in parallel."""
-    procs = [subprocess.Popen([sys.executable, "-c", PLAIN, spec, str(k), str(workers), str(seconds)], cwd=REPO,
-                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for k in range(workers)]
-    for p in procs:
-        p.stdout.readline()                      # compiled (from the cache) and waiting
-    for p in procs:
-        p.stdin.write("go\n")
-        p.stdin.flush()
-    return max(float(p.communicate()[0]) for p in procs)
+    return max(at_once(PLAIN, [[spec, str(k), str(workers), str(seconds)] for k in range(workers)]))
 
 
 LOOP_EVERY_CORE = ("import sys, time, statistics\n"
@@ -99,14 +106,7 @@ def loop_on_every_core(workers):
     at once: the per-core speed this machine gives when every core computes, which
     the loop alone on one core with the others idle overstates (shared L3, memory,
     the host)."""
-    procs = [subprocess.Popen([sys.executable, "-c", LOOP_EVERY_CORE], cwd=REPO, stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True) for _ in range(workers)]
-    for p in procs:
-        p.stdout.readline()
-    for p in procs:
-        p.stdin.write("go\n")
-        p.stdin.flush()
-    return statistics.mean(float(p.communicate()[0]) for p in procs)
+    return statistics.mean(at_once(LOOP_EVERY_CORE, [[] for _ in range(workers)]))
 
 
 def main():
