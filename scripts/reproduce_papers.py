@@ -136,6 +136,7 @@ def effort_at_rest(results):
 
 
 PAYLOADS_KG = (0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4)
+SETTLE_PAYLOADS_KG = (0.0, 0.25, 0.35, 0.4)      # sim_plant.fastest_settle: about 8 s each
 
 
 def payloads(workdir, duration):
@@ -166,10 +167,21 @@ def payloads(workdir, duration):
     z0 = config["plant"]["initial"]["Z"]
     fastest = [fastest_vertical_move(config["plant"], config["controller"]["current_loop"]["current_limit"], m, z0)
                for m in PAYLOADS_KG]
-    print(f"the fastest Z move the coils allow from +{z0 * 1e3:.2f} mm to rest, a lower bound on Z's settling "
-          f"(sim_plant.fastest_move: Z alone, bang-bang within the current limits), s:")
+    print(f"the fastest Z move the coils allow from +{z0 * 1e3:.2f} mm to rest at 0, the other DOFs held still "
+          f"(sim_plant.fastest_move: bang-bang within the current limits), s:")
     print(f"{'':27s}" + "".join(f"{m:7.2f} kg" for m in PAYLOADS_KG))
     print(f"{'':27s}" + "".join("       -  " if t is None else f"{t:10.4f}" for t in fastest))
+    from sim_plant.fastest_settle import fastest_settle
+    cl = config["controller"]["current_loop"]
+    print("the fastest the coils can settle Z and psi into their 2 % bands from the Table II pose, every DOF free "
+          "to move within its offset (sim_plant.fastest_settle: LP on the linearised plant, 1 ms steps; "
+          "an estimate, not a bound), s (plan's largest model residual, m/s^2):")
+    print(f"{'':27s}" + "".join(f"{m:7.2f} kg" for m in SETTLE_PAYLOADS_KG))
+    settle = [fastest_settle(config["plant"], cl["current_limit"], cl["clamp_v"] * cl["amplifier_gain"],
+                             cl["coil_inductance"], m) for m in SETTLE_PAYLOADS_KG]
+    print(f"{'':27s}" + "".join("       -  " if r is None else f"{r[0]:10.4f}" for r in settle))
+    print(f"{'':27s}" + "".join("          " if r is None else f"{'(' + format(r[1], '.2f') + ')':>10s}"
+                                for r in settle))
 
 
 def bandwidths(workdir, duration):

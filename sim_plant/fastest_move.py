@@ -9,10 +9,11 @@ coil within its current limit.  The fastest move from z0 at rest to 0 at rest is
 then bang-bang (Pontryagin, a double integrator with a state-dependent force
 range): the least upward force until the carrier meets the braking curve, the
 most upward force from there on.  Everything left out (the current loops' lag,
-the amplifier's clamp, the other DOFs' own offsets taking coil current, the 2 %
-band) can only make a real move slower, so the figure is a lower bound for a
-move that keeps the other DOFs still (one that let them swing could in
-principle borrow force from them).
+the amplifier's clamp, the other DOFs' own offsets taking coil current) can
+only make a real move slower, so the figure is a lower bound for a move to
+rest at 0 that keeps the other DOFs still.  It is not one on a 2 % settling
+time (the band is reached sooner than 0) nor for a move that lets the other
+DOFs swing: sim_plant.fastest_settle estimates that one.
 """
 import numpy as np
 
