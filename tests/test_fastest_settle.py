@@ -13,14 +13,14 @@ from tests.conftest import REPO
 def test_z_alone_with_the_rest_held_still_is_the_bang_bang_move_and_the_plan_keeps_the_limits():
     config = load(f"{REPO}/configs/table2.yaml")
     plant, cl = config["plant"], config["controller"]["current_loop"]
-    z0, payload, dt = plant["initial"]["Z"], 0.4, 1e-3
+    z0, payload, dt = plant["initial"]["Z"], 0.4, 2e-3             # coarse steps: 2 s instead of 9
     z_only = dict(plant, initial=dict(X=0.0, theta=0.0, Z=z0, phi=0.0, psi=0.0))
     drive_v = cl["clamp_v"] * cl["amplifier_gain"]
     t, residual, (pose, _, currents) = fastest_settle(
         z_only, cl["current_limit"], drive_v, cl["coil_inductance"], payload, dofs=("Z",), band_fraction=0.0,
-        still=("X", "theta", "phi", "psi"), dt=dt)
+        still=("X", "theta", "phi", "psi"), dt=dt, tolerance=dt)
     bang_bang = fastest_vertical_move(plant, cl["current_limit"], payload, z0)
-    assert t == pytest.approx(bang_bang, abs=2.5 * dt), (t, bang_bang)     # 53.9 ms against 55.3 ms
+    assert t == pytest.approx(bang_bang, abs=2.5e-3), (t, bang_bang)       # 53.9 ms against 55.3 ms
     assert residual < 0.05                                                 # m/s^2: the plan is the plant's
     assert np.all(np.abs(currents) <= np.array(cl["current_limit"]) + 1e-9)
     slew = np.abs(np.diff(currents, axis=0)).max(axis=0)
