@@ -57,55 +57,62 @@ def _linearise(accel, x, v):
     return a0 - k @ x - d @ v, k, d, b
 
 
+class _Rows:
+    """A sparse constraint matrix built a row at a time: (row, column, value) triplets
+    and each row's right-hand side."""
+
+    def __init__(self):
+        self.rows, self.cols, self.vals, self.rhs = [], [], [], []
+
+    def put(self, col, val):
+        self.rows.append(len(self.rhs)), self.cols.append(col), self.vals.append(val)
+
+    def end(self, rhs):
+        self.rhs.append(rhs)
+
+    def matrix(self, n_cols):
+        return sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(len(self.rhs), n_cols))
+
+
 def _plan(accel, x0, guess, n, settle_step, band, settled, still, limit, slew, hold, dt, trust):
     """The LP for one T; (pose, rates, currents) per step (n x 5 each) or None.
     Variables per step k: pose and rates after it, currents during it; then |i - hold|."""
     nx = 15 * n
     xi, vi, ii = (lambda k: 15 * k), (lambda k: 15 * k + 5), (lambda k: 15 * k + 10)
-    rows, cols, vals, rhs = [], [], [], []
-
-    def put(r, c, v):
-        rows.append(r), cols.append(c), vals.append(v)
-    r = 0
+    eq = _Rows()                  # the dynamics, semi-implicit Euler
     for k in range(n):
         xb, vb = (x0, np.zeros(5)) if k == 0 else (guess[0][k - 1], guess[1][k - 1])
         c, km, dm, bm = _linearise(accel, xb, vb)
         for d in range(5):         # v_k+1 - v_k - dt (K x_k + D v_k + B i_k) = dt c
-            put(r, vi(k) + d, 1.0)
+            eq.put(vi(k) + d, 1.0)
             for j in range(5):
-                put(r, ii(k) + j, -dt * bm[d, j])
+                eq.put(ii(k) + j, -dt * bm[d, j])
                 if k > 0:
-                    put(r, xi(k - 1) + j, -dt * km[d, j])
-                    put(r, vi(k - 1) + j, -dt * dm[d, j] - (1.0 if j == d else 0.0))
-            rhs.append(dt * (c[d] + (km[d] @ x0 if k == 0 else 0.0)))
-            r += 1
-            put(r, xi(k) + d, 1.0)  # x_k+1 - x_k - dt v_k+1 = 0
-            put(r, vi(k) + d, -dt)
+                    eq.put(xi(k - 1) + j, -dt * km[d, j])
+                    eq.put(vi(k - 1) + j, -dt * dm[d, j] - (1.0 if j == d else 0.0))
+            eq.end(dt * (c[d] + (km[d] @ x0 if k == 0 else 0.0)))
+            eq.put(xi(k) + d, 1.0)  # x_k+1 - x_k - dt v_k+1 = 0
+            eq.put(vi(k) + d, -dt)
             if k > 0:
-                put(r, xi(k - 1) + d, -1.0)
-            rhs.append(x0[d] if k == 0 else 0.0)
-            r += 1
-    # scaled to um, mm/s and A (HiGHS is slow on metres)
-    col_scale = np.r_[np.tile(np.r_[np.full(5, 1e-6), np.full(5, 1e-3), np.ones(5)], n), np.ones(5 * n)]
-    row_scale = np.tile([1e-3, 1e-6] * 5, n)
-    a_eq = sp.csr_matrix((vals, (rows, cols)), shape=(r, nx + 5 * n))
-    a_eq = sp.diags(1.0 / row_scale) @ a_eq @ sp.diags(col_scale)
-    b_eq = np.array(rhs) / row_scale
-    rows, cols, vals, b_ub = [], [], [], []
-    r = 0
+                eq.put(xi(k - 1) + d, -1.0)
+            eq.end(x0[d] if k == 0 else 0.0)
+    ub = _Rows()                  # the currents' slew, and |i - hold| for the tie-break
     for k in range(n):
         for j in range(5):
             for sign in (1.0, -1.0):           # slew from the last step's current (0 A at the release)
-                put(r, ii(k) + j, sign)
+                ub.put(ii(k) + j, sign)
                 if k > 0:
-                    put(r, ii(k - 1) + j, -sign)
-                b_ub.append(slew[j])
-                r += 1
-                put(r, ii(k) + j, sign)          # sign (i - hold) <= |i - hold|
-                put(r, nx + 5 * k + j, -1.0)
-                b_ub.append(sign * hold[j])
-                r += 1
-    a_ub = sp.csr_matrix((vals, (rows, cols)), shape=(r, nx + 5 * n)) @ sp.diags(col_scale)
+                    ub.put(ii(k - 1) + j, -sign)
+                ub.end(slew[j])
+                ub.put(ii(k) + j, sign)          # sign (i - hold) <= |i - hold|
+                ub.put(nx + 5 * k + j, -1.0)
+                ub.end(sign * hold[j])
+    # scaled to um, mm/s and A (HiGHS is slow on metres)
+    col_scale = np.r_[np.tile(np.r_[np.full(5, 1e-6), np.full(5, 1e-3), np.ones(5)], n), np.ones(5 * n)]
+    row_scale = np.tile([1e-3, 1e-6] * 5, n)
+    a_eq = sp.diags(1.0 / row_scale) @ eq.matrix(nx + 5 * n) @ sp.diags(col_scale)
+    b_eq = np.array(eq.rhs) / row_scale
+    a_ub = ub.matrix(nx + 5 * n) @ sp.diags(col_scale)
     resting = n - int(round(HOLD_S / dt))
     wide = np.maximum(SWING * np.abs(x0), LEAST_SWING)
     bounds = []
@@ -122,7 +129,7 @@ def _plan(accel, x0, guess, n, settle_step, band, settled, still, limit, slew, h
         bounds += [(-lim, lim) for lim in limit]
     bounds += [(0.0, None)] * (5 * n)
     cost = np.r_[np.zeros(nx), np.ones(5 * n)]
-    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    res = linprog(cost, A_ub=a_ub, b_ub=ub.rhs, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
     if res.status != 0:
         return None
     z = (res.x * col_scale)[:nx].reshape(n, 15)
