@@ -20,10 +20,11 @@ import numpy as np
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-from maglevd.campaign.run_one import _make  # noqa: E402
+from hal.backends import make_card  # noqa: E402
 from maglevd.config.loader import load  # noqa: E402
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE  # noqa: E402
 from maglevd.controllers.reference import M_GOAL  # noqa: E402
+from maglevd.rt.wiring import make_loop  # noqa: E402
 from maglevd.tools.metrics import overshoot, settling_time  # noqa: E402
 from sim_plant.fastest_settle import fastest_settle  # noqa: E402
 from sim_plant.layout import DOF_NAMES  # noqa: E402
@@ -50,7 +51,9 @@ def main():
     plan_pose = np.vstack([x0, plan_pose])
     config = load(os.path.join(REPO, "configs", "table2.yaml"),
                   sets + [f"controller.reference_rate.{name}=0.0" for name in TRACKED])
-    loop = _make(config)
+    card = make_card(config)
+    card.open()
+    loop = make_loop(config, card)
     rate = config["loop"]["rate_hz"]
     n = int(round(a.duration * rate))
     ref = loop.ctrl[0][COMMON_GAINS.slice("ref")]

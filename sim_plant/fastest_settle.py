@@ -27,6 +27,7 @@ from scipy.optimize import linprog
 from sim_plant import layout as L
 from sim_plant.build import derive, parameter_vector
 from sim_plant.dynamics import N_FORCE_ROWS, derivative
+from sim_plant.linearize import jacobian
 from sim_plant.static_load import holding_currents
 
 HOLD_S = 0.01            # s at rest inside every band at the end: the carrier is held, not passing through
@@ -47,14 +48,14 @@ def _accelerations(p):
     return accel
 
 
-def _linearise(accel, x, v):
-    """(c, K, D, B): a(x', v', i) ~ c + K x' + D v' + B i near (x, v); B exact."""
-    zero = np.zeros(5)
-    a0 = accel(x, v, zero)
-    b = np.column_stack([accel(x, v, e) - a0 for e in np.eye(5)])
-    k = np.column_stack([(accel(x + h, v, zero) - accel(x - h, v, zero)) / 2e-7 for h in np.eye(5) * 1e-7])
-    d = np.column_stack([(accel(x, v + h, zero) - accel(x, v - h, zero)) / 2e-5 for h in np.eye(5) * 1e-5])
-    return a0 - k @ x - d @ v, k, d, b
+def _linearise(p, accel, x, v):
+    """(c, K, D, B): a(x', v', i) ~ c + K x' + D v' + B i near (x, v), the currents at 0
+    (sim_plant.linearize.jacobian's rows of the pose rates' derivatives)."""
+    state = np.zeros(L.N_STATE)
+    state[:5], state[L.VEL:L.VEL + 5] = x, v
+    jac = jacobian(state, p)[L.VEL:L.VEL + 5]
+    k, d, b = jac[:, :5], jac[:, L.VEL:L.VEL + 5], jac[:, L.CUR:L.CUR + 5]
+    return accel(x, v, np.zeros(5)) - k @ x - d @ v, k, d, b
 
 
 class _Rows:
@@ -74,7 +75,7 @@ class _Rows:
         return sp.csr_matrix((self.vals, (self.rows, self.cols)), shape=(len(self.rhs), n_cols))
 
 
-def _plan(accel, x0, guess, n, settle_step, band, settled, still, limit, slew, hold, dt, trust):
+def _plan(p, accel, x0, guess, n, settle_step, band, settled, still, limit, slew, hold, dt, trust):
     """The LP for one T; (pose, rates, currents) per step (n x 5 each) or None.
     Variables per step k: pose and rates after it, currents during it; then |i - hold|."""
     nx = 15 * n
@@ -82,7 +83,7 @@ def _plan(accel, x0, guess, n, settle_step, band, settled, still, limit, slew, h
     eq = _Rows()                  # the dynamics, semi-implicit Euler
     for k in range(n):
         xb, vb = (x0, np.zeros(5)) if k == 0 else (guess[0][k - 1], guess[1][k - 1])
-        c, km, dm, bm = _linearise(accel, xb, vb)
+        c, km, dm, bm = _linearise(p, accel, xb, vb)
         for d in range(5):         # v_k+1 - v_k - dt (K x_k + D v_k + B i_k) = dt c
             eq.put(vi(k) + d, 1.0)
             for j in range(5):
@@ -154,7 +155,8 @@ def fastest_settle(plant, current_limit, drive_v, coil_inductance, payload_kg, d
     when no T up to t_max works.  drive_v: the most volts across a coil (the
     clamp times the amplifier gain).  plan: (pose, rates, currents) per dt step."""
     plant = dict(plant, payload_mass=payload_kg)
-    accel = _accelerations(parameter_vector(plant, derive(plant)))
+    p = parameter_vector(plant, derive(plant))
+    accel = _accelerations(p)
     x0 = np.array([plant["initial"][name] for name in L.DOF_NAMES], dtype=float)
     band = np.maximum(band_fraction * np.abs(x0), LEAST_BAND)
     settled = [L.DOF_NAMES.index(name) for name in dofs]
@@ -170,7 +172,7 @@ def fastest_settle(plant, current_limit, drive_v, coil_inductance, payload_kg, d
         tau = np.clip(1.0 - np.arange(1, n + 1)[:, None] * dt / t, 0.0, 1.0)
         plan = (x0 * tau, np.zeros((n, 5)), None)          # first guess: straight in, at rest
         for it in range(ITERATIONS):
-            plan = _plan(accel, x0, plan, n, settle_step, band, settled, still, limit, slew, hold, dt,
+            plan = _plan(p, accel, x0, plan, n, settle_step, band, settled, still, limit, slew, hold, dt,
                          None if it == 0 else trust)
             if plan is None:
                 return None
