@@ -12,7 +12,7 @@
 # 80 mm/s X overshot 0.001 mm empty but 0.034 mm with 250 g; at 30 mm/s 0.001 and
 # 0.004 mm, X settling in 0.025 s instead of 0.012 s (scripts/reproduce_papers.py).  The
 # default adaptive design keeps its step: there the X ramp cost Monte Carlo yield (its
-# X disturbance estimate lags a ramp; README, Headroom).  An excitation is
+# X disturbance estimate lags a ramp; docs/controllers.md, Headroom).  An excitation is
 # never ramped, so the measured bandwidth is the same.  scripts/reproduce_papers.py
 # prints all of it.
 #   maglevd sim --config configs/adaptive_fast.yaml --duration 1 --out fast.mcap
@@ -25,19 +25,19 @@ controller:
   # 0.051-0.081 s with 0.20-0.25 kg on magnets 4-20 % weak, the loaded carrier braked too late
   # at the end of a faster ramp.  configs/campaigns/robustness_adaptive_fast.yaml: 250/250 and
   # 249/250 on seeds 2026 and 7 (246, 246 at 22.5), Z settling 0.042 s empty instead of 0.034
-  # (README, Robustness)
+  # (docs/controllers.md, Monte Carlo)
   # X's, theta's and Z's ramps accelerate from rest over their first 30 % (a trapezoid; X
   # at 40 mm/s for about the same time): with 250 g from the Table II offsets X overshoots
   # 0.34 um against 0.37 empty (0.57 against 0.37 starting at full speed) and Z 0.97
   # against 0.72 um (0.59 against 0.23); over five noise seeds X 0.8-0.9x empty (0.9-2.2x
   # at full speed) and Z 1.2-1.8x (3.6-56x).  The +-20 % Monte Carlo, Z then at 22.5 mm/s: 245/250 (238/250;
   # 243/250 with phi and psi accelerating too, which costs them 9 ms of settling).  Z
-  # settles 7 ms later (0.034 s).  The default designs start at full speed (README)
+  # settles 7 ms later (0.034 s).  The default designs start at full speed (docs/controllers.md, Headroom)
   reference_acceleration: {X: 0.3, theta: 0.3, Z: 0.3, phi: 0.0, psi: 0.0}
   rates: observer
   observer:
     bandwidth_hz: [100, 100, 100, 100, 100]
-    # the payload unknown at the release: Z's bias takes up about half of it within 1 ms (README)
+    # the payload unknown at the release: Z's bias takes up about half of it within 1 ms (docs/controllers.md, The observer's start)
     # (with 250 g the X overshoot from the Table II offsets: PID 1.6 -> 1.0 um, adaptive 1.1 -> 0.6)
     initial_load_std: 5.0
   adaptive:

@@ -16,7 +16,7 @@ controller:
   # Z at 18 mm/s, not the default 22.5: the Monte Carlo's misses were Z and psi settling in
   # 0.051-0.079 s with 0.22-0.25 kg on magnets 4-20 % weak.  configs/campaigns/
   # robustness_pid_fast.yaml: 250/250 and 249/250 on seeds 2026 and 7 (248, 246 at 22.5), Z
-  # settling 0.040 s empty instead of 0.038 (README, Robustness)
+  # settling 0.040 s empty instead of 0.038 (docs/controllers.md, Monte Carlo)
   # X's and Z's ramps accelerate from rest over their first 30 % (a trapezoid): with 250 g
   # from the Table II offsets, over five noise seeds, every DOF's overshoot within 1.1x
   # empty (X 0.5-1.5x, Z 0.8-1.7x, psi 0.9-2.4x at full speed); the +-20 % Monte
@@ -28,7 +28,7 @@ controller:
   observer:
     pose: estimated
     bandwidth_hz: [100, 100, 100, 100, 100]
-    # the payload unknown at the release: Z's bias takes up about half of it within 1 ms (README)
+    # the payload unknown at the release: Z's bias takes up about half of it within 1 ms (docs/controllers.md, The observer's start)
     # (with 250 g the X overshoot from the Table II offsets: PID 1.6 -> 1.0 um, adaptive 1.1 -> 0.6)
     initial_load_std: 5.0
   pid:

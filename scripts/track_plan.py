@@ -1,6 +1,6 @@
 """A controller given sim_plant.fastest_settle's plan as its reference: how much
 of the time-optimal move's speed a feedback loop keeps, from the Table II
-offsets with a payload (README, "What the Table II offsets allow").
+offsets with a payload (docs/controllers.md, "What the Table II offsets allow with a payload").
 
     python scripts/track_plan.py --controller pid --payload 0.4
 

@@ -51,7 +51,7 @@ def test_a_saturated_levitator_hands_the_lift_to_the_others_and_keeps_z_when_z_c
 
 
 def test_with_the_default_equal_vertical_weights_psi_is_not_given_up_for_z():
-    """The default weighs Z, phi and psi alike (README, Headroom): the least-squares
+    """The default weighs Z, phi and psi alike (docs/controllers.md, Headroom): the least-squares
     shortfall is no larger than clipping IA leaves, and psi loses half of what it
     loses when Z comes first (where psi is reversed: 9.1 short of its 4.0)."""
     assert WEIGHTS[2] == WEIGHTS[3] == WEIGHTS[4]

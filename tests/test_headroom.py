@@ -47,7 +47,7 @@ def _payload_put_on(feedforward):
 
 def test_the_load_feedforward_lowers_the_dip_of_a_payload_put_on():
     """With the feedforward the dip is smaller; both are back within tens of ms (the
-    integrator alone is quicker to the 10 % band: README, "Headroom")."""
+    integrator alone is quicker to the 10 % band: docs/controllers.md, "Headroom")."""
     (peak_ff, ms_ff), (peak, ms) = _payload_put_on("true"), _payload_put_on("false")
     assert peak_ff < 0.95 * peak, (peak_ff, peak)
     assert ms_ff < 60.0 and ms < 60.0, (ms_ff, ms)

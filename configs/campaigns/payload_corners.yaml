@@ -1,7 +1,7 @@
 # 0.40 kg (90 % of the static limit) from every corner of paper 000's Table II
 # offsets: the paper gives their magnitudes, not their signs, and configs/table2.yaml
 # takes every one positive.  Each corner empty and loaded, per controller (128 runs),
-# for the settling against the same corner empty (README, Headroom).
+# for the settling against the same corner empty (docs/controllers.md, Headroom).
 #   maglevd campaign run configs/campaigns/payload_corners.yaml --out corners
 #   maglevd campaign report corners
 base: ../table2.yaml

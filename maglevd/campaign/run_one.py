@@ -50,7 +50,7 @@ def simulate_figure_columns(config, duration_s, reuse=False):
     reuse: the chunk and the columns in this thread's reused buffers (valid until
     its next reuse call; without it both are fresh): no fresh 1.7 MB array a
     run, which the allocator may hand back to the kernel and fault in again
-    (under Dask's MALLOC_TRIM_THRESHOLD_ it did, every run: README, Campaigns)."""
+    (under Dask's MALLOC_TRIM_THRESHOLD_ it did, every run: docs/campaign_speed.md)."""
     rate = config["loop"]["rate_hz"]
     n = int(round(duration_s * rate))
     loop = _make(config)

@@ -24,7 +24,7 @@ S_BIAS_Z = S_OBS + BIAS_Z                         # the observer's acceleration 
 # others' 0.15 rad/s, which with its psi disturbance estimate at gamma v5 60 (was 120)
 # takes psi's overshoot from the Table II offsets from 0.033 to 0.019 mrad (true pose) and
 # its settling from 0.045 to 0.043 s; at 0.15 rad/s and v5 60 psi settled too late in 7 %
-# of the Monte Carlo (README, Headroom)
+# of the Monte Carlo (docs/controllers.md, Headroom)
 REFERENCE_RATE = {"psi": 0.18}
 S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")
 G_DT = COMMON_GAINS.offset("dt")

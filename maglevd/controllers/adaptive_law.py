@@ -32,7 +32,7 @@ Beyond the paper, each selectable and off for the paper's exact laws:
               order); a held DOF's estimates do not leak (sigma) either.  From the Table II offsets with 0.4 kg, IA at its limit for
               80 ms had sent psi 6 mrad past zero, and it had not settled after
               0.5 s while the estimates relaxed; with 0.35 kg it settled in
-              0.19 s, 0.07 s with the hold (README, Headroom)
+              0.19 s, 0.07 s with the hold (docs/controllers.md, Headroom)
 """
 from hal.kernel_jit import kernel_jit
 

@@ -9,7 +9,7 @@ weighted least-squares problem.  A coil past its limit is fixed there, the
 worst first, and the block's other coils are solved again to deliver as
 much of the command as they can, in the priority of `allocation.weights`
 (by default X before theta, and Z, phi, psi alike: with Z first, psi was
-the mode given up in a heavy transient, README "Headroom"), until none
+the mode given up in a heavy transient, docs/controllers.md "Headroom"), until none
 is past its limit (an active set, at most one pass per coil).  The modal
 command achieved, u_ach = T I, is what the controllers' anti-windup compares
 their command with.

@@ -28,7 +28,7 @@ G_DT, G_EXC = COMMON_GAINS.offset("dt"), COMMON_GAINS.offset("exc")
 # X ramps in and its integrator holds meanwhile (hold_while_moving), so the lateral coils
 # never saturate and a heavier carrier lags the ramp no more than an empty one (from the
 # Table II offsets X settles in 0.032 s at 0 kg and 0.027-0.031 s up to 0.40 kg, where a
-# step settled in 0.010 s empty and 0.029-0.035 s from 0.25 kg; README, Headroom).
+# step settled in 0.010 s empty and 0.029-0.035 s from 0.25 kg; docs/controllers.md, Headroom).
 # psi ramps at 0.12 rad/s, not the others' 0.15: IA, which also lifts, then has current
 # left to brake a loaded carrier (0.35 kg: psi 0.066 s against 0.068 at 0.15; 0.40 kg: Z and
 # psi 0.094 s against 0.109 and 0.095; Monte Carlo PID 249/250 and 247/250 on the two seeds,

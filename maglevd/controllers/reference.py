@@ -14,7 +14,7 @@ coordinated moves).  Each magnet then travels a straight line to its
 operating point instead of down on the faster DOF and back up on the slower
 one.  But every DOF then also stops at once, and from the Table II offsets
 with a payload that saturates IA (which lifts two magnets): off by default
-(README, Monte Carlo).  A move starts on the first sample and whenever the
+(docs/controllers.md, Monte Carlo).  A move starts on the first sample and whenever the
 offsets change; its start, goal and elapsed time are in `move`.
 
 A ramp that ends at full speed asks the coils to stop the carrier at once:

@@ -21,7 +21,8 @@ from maglevd.controllers.default_gains import (
 )
 from maglevd.controllers.table import choices
 
-ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 and v3 on the Monte Carlo (README)
+# tuned on configs/table2.yaml (empty and 250 g), v1 and v3 on the Monte Carlo (docs/controllers.md)
+ADAPTIVE_GAMMA = {
     "a11": 1e3, "b11": 1e-4, "v1": 10.0, "a22": 10.0, "b22": 1e-5, "v2": 4.0,
     "DA_Z": 1e4, "DA_phi": 100.0, "DA_psi": 100.0, "DB_Z": 0.01, "DB_phi": 5e-4, "DB_psi": 1e-3,
     "v3": 3e5, "v4": 60.0, "v5": 60.0,
@@ -32,7 +33,7 @@ ADAPTIVE_GAMMA = {        # tuned on configs/table2.yaml (empty and 250 g), v1 a
 # the soft start's rates (m/s, rad/s; 0: a step; controllers/reference.py) where
 # controller.reference_rate is null and the controller module has no REFERENCE_RATE of its
 # own (registry.reference_rates); the defaults of theta, Z and phi.  A payload up to 90 %
-# of the static limit is held from the Table II offsets (README, Headroom)
+# of the static limit is held from the Table II offsets (docs/controllers.md, Headroom)
 RATE_WHERE_NULL = {"X": 0.0, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
 # X's and psi's default null: the controller's own
 REFERENCE_RATE = dict(RATE_WHERE_NULL, X=None, psi=None)
@@ -54,7 +55,7 @@ SECTIONS = {
             "load_feedforward": Param(True, "bool", "", "cancel the static load the bias estimate has learnt "
                                       "(Z, phi, psi; -d/b added to the modal command), for pid and adaptive alike.  "
                                       "With adaptive, whose v_hat learns the load too, a payload put on dips less "
-                                      "but is back in its 10 % band later (README, Headroom)"),
+                                      "but is back in its 10 % band later (docs/controllers.md, Headroom)"),
             "mass_from_load": Param(True, "bool", "", "X's model input on the carrier's mass, not the nominal "
                                     "one: the nominal mass x (1 - d_hat_Z / g) from the Z bias "
                                     "(rate_observer.load_mass_ratio; a payload "
@@ -127,7 +128,7 @@ SECTIONS = {
                                        "DOF's time (each magnet travels a straight line; controllers/reference.py); "
                                        "false: each DOF at its own reference_rate.  Off by default: all DOFs "
                                        "then stop at once, which from the Table II offsets with a payload "
-                                       "saturates IA (Monte Carlo 82 % against 94 %, README)"),
+                                       "saturates IA (Monte Carlo 82 % against 94 %, docs/controllers.md)"),
         "reference_acceleration": {name: Param(0.0, "float", "", "the fraction of each of this DOF's ramps spent "
                                                "accelerating from rest at its start (0: the ramp starts at full "
                                                "speed, and its rate error kicks the coils at the release; its sum "
@@ -164,7 +165,7 @@ SECTIONS = {
                                            "integration while its reference ramps (controllers/reference.py): "
                                            "the lag behind a ramp, integrated, is an overshoot at its end.  X "
                                            "and phi: Z and psi carry a payload's load and moment during the move "
-                                           "(Monte Carlo, README)", length=5, min=0.0, max=1.0,
+                                           "(Monte Carlo, docs/controllers.md)", length=5, min=0.0, max=1.0,
                                            absent=[0.0] * 5),
             },
             "naive": {           # sensor j -> nearest coil, A per m of sensor reading
@@ -183,7 +184,7 @@ SECTIONS = {
             "lambda_x": _pos(200.0, "1/s", "eq. 3.9 (paper: lambda1 = 100)"),
             "lambda_theta": _pos(200.0, "1/s", "eq. 3.9 for theta (paper: lambda2 = 80)"),
             "gp": Param([60000.0, 37500.0, 37500.0], "floats", "1/s^2", "G_P, eq. 3.13, Z phi psi (paper: 300 "
-                        "200 200); Z's the stiffer, as it carries the load (Monte Carlo: README)",
+                        "200 200); Z's the stiffer, as it carries the load (Monte Carlo: docs/controllers.md)",
                         length=3, gt=0.0),
             "gd": Param([500.0, 400.0, 400.0], "floats", "1/s", "G_D (paper: 30 20 20)", length=3, gt=0.0),
             "projection": Param(0.1, "float", "", "floor of b_hat, D_B_hat as a fraction of the initial "

@@ -20,8 +20,8 @@ SECTIONS = {
                                "the measured current: a coil whose R and L are 20 % off the model's carries that "
                                "much more or less in a fast transient, and lags through the model's zero crossings "
                                "(0.35 tripped 2 of 500 Monte Carlo runs; the modelled current alone, 1 of 500: "
-                               "README, Robustness); an open coil still leaves the whole modelled current, an "
-                               "amplifier stuck at the clamp the whole measured one", min=0.0),
+                               "docs/controllers.md, Monte Carlo); an open coil still leaves the whole modelled "
+                               "current, an amplifier stuck at the clamp the whole measured one", min=0.0),
         "coil_ms": _pos(2.0, "ms", "how long the residual must persist"),
         "rearm_s": Param(0.5, "float", "s", "after a reset, range, stuck and travel are not checked this long "
                          "(the carrier lifts off its stops)", min=0.0),
