@@ -46,5 +46,6 @@ controller:
     gp: [440000.0, 450000.0, 450000.0]
     gd: [961.0, 961.0, 961.0]
     estimated_pose: true
+    load_gain_start: 1.0      # its Z load estimate at gamma v3 from the start (the default law's 3x start is not this design's)
     gamma:
       v3: 30000.0

@@ -118,7 +118,7 @@ def test_adaptive_laws_make_the_lyapunov_function_non_increasing():
     for k in range(60000):                                  # 60 ms, semi-implicit Euler
         if k % 100 == 0:
             values.append(_lyapunov(pose, vel, est, law, gamma))
-        adaptive_law(pose, vel, np.zeros(5), law, gamma, est0, est, dt, s, u, (0.0,) * 5, 1.0)
+        adaptive_law(pose, vel, np.zeros(5), law, gamma, est0, est, dt, s, u, (0.0,) * 5, 1.0, 1.0)
         vel = vel + dt * _linear_model_accel(pose, u)
         pose = pose + dt * vel
     values = np.array(values)
@@ -152,7 +152,7 @@ def test_a_dof_the_coils_could_not_deliver_does_not_adapt_further_that_way(compi
         law[LAW_HOLD_SATURATED] = hold
         est, s, u = est0.copy(), np.zeros(5), np.zeros(5)
         for _ in range(100):
-            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0, 0.0, excess_z, 0.0, 0.0), 1.0)
+            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0, 0.0, excess_z, 0.0, 0.0), 1.0, 1.0)
         assert s[2] > 0.0
         assert np.any(est[z_estimates] != est0[z_estimates]) == z_moves, (hold, excess_z)
         assert est[EST_V + 2] != est0[EST_V + 2] and est[2] != est0[2]   # psi's v and X's v adapt
@@ -185,10 +185,40 @@ def test_the_adaptive_laws_x_mass_follows_the_load_the_observer_learnt(compiled)
     u = {}
     for r in (1.0, 2.0):
         est, s, u[r] = est0.copy(), np.zeros(5), np.zeros(5)
-        law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u[r], (0.0,) * 5, r)
+        law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u[r], (0.0,) * 5, r, 1.0)
     lam = law[LAW_LAM]
     assert u[2.0][0] - u[1.0][0] == pytest.approx(-est0[1] * (lam * lam * pose[0] + 2 * lam * vel[0]))
     assert np.array_equal(u[2.0][1:], u[1.0][1:])                 # theta and the vertical DOFs unchanged
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_load_estimate_starts_fast_and_relaxes_to_its_gain(compiled):
+    """controller.adaptive.load_gain_start: gamma v3's multiple is the start at the
+    controller's first sample, 1 + (start - 1) / e after load_gain_tau_s, and 1 when the
+    start is 1 (off); the law's Z load estimate moves that much faster (adaptive.step
+    counts the controller's age)."""
+    from maglevd.controllers.adaptive_law import EST_V
+    scale = adaptive.load_gain_scale if compiled else adaptive.load_gain_scale.py_func
+    law_fn = adaptive_law if compiled else adaptive_law.py_func
+    config = defaults()
+    gains, state = make_arrays(config, adaptive)
+    start, tau = config["controller"]["adaptive"]["load_gain_start"], config["controller"]["adaptive"]["load_gain_tau_s"]
+    assert start > 1.0
+    assert scale(gains, state) == pytest.approx(start)
+    state[adaptive.S_AGE] = tau
+    assert scale(gains, state) == pytest.approx(1.0 + (start - 1.0) / np.e)
+    gains[adaptive.G_LOAD_GAIN] = 1.0
+    assert scale(gains, state) == 1.0
+    law = gains[adaptive.GAINS.slice("law")]
+    gamma, est0 = gains[adaptive.GAINS.slice("gamma")].copy(), gains[adaptive.GAINS.slice("initial")].copy()
+    pose, vel = np.array([0.0, 0.0, 2e-4, 0.0, 0.0]), np.array([0.0, 0.0, -0.01, 0.0, 0.0])
+    moved = []
+    for multiple in (1.0, 3.0):
+        est, s, u = est0.copy(), np.zeros(5), np.zeros(5)
+        law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0,) * 5, 1.0, multiple)
+        moved.append(est[EST_V] - est0[EST_V])
+        assert np.array_equal(est[EST_V + 1:EST_V + 3], est0[EST_V + 1:EST_V + 3])
+    assert moved[0] != 0.0 and moved[1] == pytest.approx(3.0 * moved[0])
 
 
 @pytest.mark.parametrize("sigma", [0.0, 2.0])

@@ -107,7 +107,7 @@ def test_the_adaptive_law_at_its_nominal_estimates_is_the_equivalent_pid():
         est[EST_DC:] = 0.0                                # the cross terms are left out of the single loops
         pose, vel, s, u = np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5)
         pose[d], vel[d] = 1e-6, 1e-5
-        adaptive_law(pose, vel, np.zeros(5), law, np.zeros(N_EST), est0, est, dt, s, u, (0.0,) * 5, 1.0)
+        adaptive_law(pose, vel, np.zeros(5), law, np.zeros(N_EST), est0, est, dt, s, u, (0.0,) * 5, 1.0, 1.0)
         g_v = gamma[EST_LATERAL + 3 * d + 2] if d < 2 else gamma[EST_V + d - 2]
         lam = law[LAW_LAM + d] if d < 2 else law[LAW_LAM1 + d - 2]
         assert u[d] == pytest.approx(-(kp[d] - g_v) * pose[d] - kd[d] * vel[d], rel=1e-9)

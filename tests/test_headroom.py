@@ -67,3 +67,19 @@ def test_with_250_g_the_adaptive_laws_x_overshoots_no_more_than_half_again_its_e
         assert m["fault"] == "none"
         over[(payload, mass_from_load)] = m["overshoot.X"]
     assert over[(0.25, "true")] <= 1.5 * over[(0.0, "true")] < over[(0.25, "false")]
+
+
+def test_with_250_g_the_adaptive_laws_z_overshoots_no_more_than_half_again_its_empty_figure():
+    """From the Table II offsets: Z's load estimate adapting 3x faster just after the
+    release (controller.adaptive.load_gain_start, relaxing over 0.1 s) keeps Z's
+    overshoot (true pose) with 250 g within 1.5x the empty one; at gamma v3 from the
+    start the load estimate rings at the ramp's end and Z overshoots more."""
+    from maglevd.tools.metrics import overshoot
+    over = {}
+    for payload, start in ((0.0, 3.0), (0.25, 3.0), (0.25, 1.0)):
+        config = load(f"{REPO}/configs/table2.yaml", ["controller.type=adaptive", f"plant.payload_mass={payload}",
+                                                      f"controller.adaptive.load_gain_start={start}"])
+        rows, loop = run_rows(config, 8000)
+        assert faults.describe(loop.safety[1]) is None
+        over[(payload, start)] = overshoot(rows[:, loop.layout.aux][:, 2])[0]
+    assert over[(0.25, 3.0)] <= 1.5 * over[(0.0, 3.0)] < over[(0.25, 1.0)], over

@@ -67,7 +67,7 @@ def _adapt(est, k, rate, gamma, est0, sigma, dt, active):
 
 
 @kernel_jit
-def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, excess, mass_ratio):
+def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, excess, mass_ratio, load_gain):
     """Modal commands u[0:5] from the pose, its rates and the reference; updates
     the estimates est (27) in place; the sliding variables go to s_out (5).
     excess: 5 floats, the last sample's command minus what the coils delivered
@@ -112,7 +112,7 @@ def adaptive_law(pose, vel, ref, law, gamma, est0, est, dt, s_out, u, excess, ma
         active = abs(s) >= law[LAW_DEAD_ZONE + d] and not (hold and s * excess[d] < 0.0)
         _adapt(est, EST_DA + i, -pose[d] * s, gamma, est0, sigma, dt, active)
         _adapt(est, EST_DB + i, s * n, gamma, est0, sigma, dt, active)
-        _adapt(est, EST_V + i, s, gamma, est0, sigma, dt, active)
+        _adapt(est, EST_V + i, s * load_gain if i == 0 else s, gamma, est0, sigma, dt, active)
         if i == 0:
             _adapt(est, dc, s * h4, gamma, est0, sigma, dt, active)
             _adapt(est, dc + 1, s * h5, gamma, est0, sigma, dt, active)

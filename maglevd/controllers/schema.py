@@ -35,8 +35,8 @@ ADAPTIVE_GAMMA = {
 # own (registry.reference_rates); the defaults of theta, Z and phi.  A payload up to 90 %
 # of the static limit is held from the Table II offsets (docs/controllers.md, Headroom)
 RATE_WHERE_NULL = {"X": 0.0, "theta": 0.0, "Z": 0.0225, "phi": 0.15, "psi": 0.15}
-# X's and psi's default null: the controller's own
-REFERENCE_RATE = dict(RATE_WHERE_NULL, X=None, psi=None)
+# X's, Z's and psi's default null: the controller's own
+REFERENCE_RATE = dict(RATE_WHERE_NULL, X=None, Z=None, psi=None)
 
 SECTIONS = {
     "controller": {
@@ -117,8 +117,10 @@ SECTIONS = {
                                        "follows a change of controller.reference at most this fast, and on a DOF "
                                        "with a rate starts from the measured pose (a soft start); 0 = a step; "
                                        "null = the controller's own (X: the kinematic PID 0.03 m/s, its X "
-                                       "integrator held while the reference moves, the others a step; psi: "
-                                       "the adaptive law 0.18 rad/s, the kinematic PID 0.12, the others 0.15; "
+                                       "integrator held while the reference moves, the others a step; Z: the "
+                                       "adaptive law 0.016 m/s, the kinematic PID 0.021, the others 0.0225; psi: "
+                                       "the adaptive law "
+                                       "0.18 rad/s, the kinematic PID 0.12, the others 0.15; "
                                        "a log records the null, "
                                        "so its replay takes the code's value then: pin the rate where a log "
                                        "must replay across versions)",
@@ -207,6 +209,14 @@ SECTIONS = {
             "estimated_pose": Param(False, "bool", "", "the law works on the observer's pose (its errors and its "
                                     "model terms) instead of the measured one, with controller.rates: observer.  "
                                     "Less noise, more lag: what configs/adaptive_fast.yaml needs"),
+            "load_gain_start": Param(3.0, "float", "", "gamma.v3 (Z's load estimate) at the controller's first "
+                                     "sample, as a multiple of gamma.v3, relaxing to it with load_gain_tau_s: "
+                                     "the payload learnt fast after the release, the loop at gamma.v3's margins "
+                                     "at rest.  With 250 g from the Table II offsets Z's overshoot stays within "
+                                     "1.2x empty (at 1: 2.1-2.9x at the law's 0.016 m/s Z ramp); 1 = off",
+                                     min=1.0, absent=1.0),
+            "load_gain_tau_s": Param(0.1, "float", "s", "time constant of load_gain_start's relaxation", gt=0.0,
+                                     absent=0.1),
             "gamma": {name: Param(value, "float", "", "adaptation gain", min=0.0)
                       for name, value in ADAPTIVE_GAMMA.items()},
             "initial": {name: Param(value, "float", "", "initial estimate (the nominal model)")
