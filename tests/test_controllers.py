@@ -195,8 +195,8 @@ def test_the_adaptive_laws_x_mass_follows_the_load_the_observer_learnt(compiled)
 def test_the_load_estimate_starts_fast_and_relaxes_to_its_gain(compiled):
     """controller.adaptive.load_gain_start: gamma v3's multiple is the start at the
     controller's first sample, 1 + (start - 1) / e after load_gain_tau_s, and 1 when the
-    start is 1 (off); the law's Z load estimate moves that much faster (adaptive.step
-    counts the controller's age)."""
+    start is 1 (off); the law's Z load estimate moves that much faster (the age is
+    the common state's run_s, counted by stages.begin)."""
     from maglevd.controllers.adaptive_law import EST_V
     scale = adaptive.load_gain_scale if compiled else adaptive.load_gain_scale.py_func
     law_fn = adaptive_law if compiled else adaptive_law.py_func
@@ -205,7 +205,7 @@ def test_the_load_estimate_starts_fast_and_relaxes_to_its_gain(compiled):
     start, tau = config["controller"]["adaptive"]["load_gain_start"], config["controller"]["adaptive"]["load_gain_tau_s"]
     assert start > 1.0
     assert scale(gains, state) == pytest.approx(start)
-    state[adaptive.S_AGE] = tau
+    state[adaptive.S_RUN_S] = tau
     assert scale(gains, state) == pytest.approx(1.0 + (start - 1.0) / np.e)
     gains[adaptive.G_LOAD_GAIN] = 1.0
     assert scale(gains, state) == 1.0

@@ -9,13 +9,14 @@ from maglevd.controllers.adaptive_law import EST_LATERAL, EST_V, ESTIMATE_NAMES,
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.allocation import modal_component
 from maglevd.controllers.rate_observer import BIAS_Z, load_mass_ratio
-from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_U, S_VEL, begin, finish_modal, load_feedforward
+from maglevd.controllers.stages import (S_I_CMD, S_OBS, S_REF, S_RUN_S, S_U, S_VEL, begin, finish_modal,
+                                        load_feedforward)
 
 GAINS = COMMON_GAINS.extend([("law", N_LAW), ("gamma", N_EST), ("initial", N_EST), ("estimated_pose", 1),
                              ("mass_from_load", 1), ("load_gain", 2)])
 # the 27 estimates (adaptive_law.EST_*) stay contiguous, named by group for the log
 # (vertical: the D_A and D_B diagonals, then v_hat3..5; one message carries at most 15 fields)
-STATE = COMMON_STATE.extend([("lateral", 6), ("vertical", 9), ("d_c", 12), ("s", 5), ("age", 1)])
+STATE = COMMON_STATE.extend([("lateral", 6), ("vertical", 9), ("d_c", 12), ("s", 5)])
 G_LAW, G_GAMMA, G_INITIAL = GAINS.offset("law"), GAINS.offset("gamma"), GAINS.offset("initial")
 G_EST_POSE = GAINS.offset("estimated_pose")      # 1: the law sees the observer's pose (rate_observer)
 G_MASS_FROM_LOAD = GAINS.offset("mass_from_load")  # 1: X's b_hat on the mass the Z load bias implies; 0 = off
@@ -23,7 +24,6 @@ S_BIAS_Z = S_OBS + BIAS_Z                         # the observer's acceleration 
 # v_hat3 (Z's load) adapts at gamma.v3 x (1 + (start - 1) exp(-age / tau)): faster just after
 # the controller starts, while it learns the payload, at gamma.v3 once at rest
 G_LOAD_GAIN = GAINS.offset("load_gain")           # start multiple, tau (s)
-S_AGE = STATE.offset("age")                       # s since this controller's first sample
 # this law's psi soft start where controller.reference_rate.psi is null: faster than the
 # others' 0.15 rad/s, which with its psi disturbance estimate at gamma v5 60 (was 120)
 # takes psi's overshoot from the Table II offsets from 0.033 to 0.019 mrad (true pose) and
@@ -58,11 +58,12 @@ def mass_ratio(gains, state):
 @kernel_jit
 def load_gain_scale(gains, state):
     """gamma.v3's multiple this sample: controller.adaptive.load_gain_start relaxing
-    to 1 with load_gain_tau_s from the controller's first sample (1 when the start is 1)."""
+    to 1 with load_gain_tau_s over the time the controller has run (stages' run_s;
+    1 when the start is 1)."""
     start = gains[G_LOAD_GAIN]
     if start == 1.0:
         return 1.0
-    return 1.0 + (start - 1.0) * math.exp(-state[S_AGE] / gains[G_LOAD_GAIN + 1])
+    return 1.0 + (start - 1.0) * math.exp(-state[S_RUN_S] / gains[G_LOAD_GAIN + 1])
 
 
 @kernel_jit
@@ -75,7 +76,6 @@ def step(t, pose, coil_currents, gains, state, amp_volts):
                  gains[G_GAMMA:G_GAMMA + N_EST], gains[G_INITIAL:G_INITIAL + N_EST],
                  state[S_EST:S_EST + N_EST], gains[G_DT], state[S_S:S_S + 5], state[S_U:S_U + 5], excess,
                  mass_ratio(gains, state), load_gain_scale(gains, state))
-    state[S_AGE] += gains[G_DT]
     load_feedforward(gains, state)
     finish_modal(coil_currents, gains, state, amp_volts)
 

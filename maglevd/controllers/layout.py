@@ -37,7 +37,7 @@ COMMON_STATE = ArrayLayout([
     ("u", 5),                   # modal command (paper 000 u1..u5, A)
     ("i_cmd", 5),               # coil current commands (A)
     ("cur_int", 5),             # current loop integrators (V)
-    ("started", 1),             # 1 once the filters are initialised
+    ("run_s", 1),               # s this controller has run: 0 until its first sample initialises the filters
     ("obs", 15),                # observer estimates per DOF: pose, rate, acceleration bias
     ("obs_cov_z", 6),           # observer: Z's covariance (upper triangle) while it starts; 0 after
     ("ref_move", 11),           # the reference's move under way: start (5), goal (5), elapsed s (reference.M_*)

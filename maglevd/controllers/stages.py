@@ -28,7 +28,7 @@ G_OBS_AD, G_OBS_BD, G_OBS_L = G.offset("obs_ad"), G.offset("obs_bd"), G.offset("
 G_ALLOC_W, G_OBS_FF, G_OBS_MASS = G.offset("alloc_w"), G.offset("obs_ff"), G.offset("obs_mass")
 G_OBS_NOISE_Z, G_OBS_P0_Z = G.offset("obs_noise_z"), G.offset("obs_p0_z")
 S_POSE_F, S_VEL, S_REF, S_U = S.offset("pose_f"), S.offset("vel"), S.offset("ref"), S.offset("u")
-S_I_CMD, S_CUR_INT, S_STARTED = S.offset("i_cmd"), S.offset("cur_int"), S.offset("started")
+S_I_CMD, S_CUR_INT, S_RUN_S = S.offset("i_cmd"), S.offset("cur_int"), S.offset("run_s")
 S_OBS, S_OBS_COV_Z, S_REF_MOVE = S.offset("obs"), S.offset("obs_cov_z"), S.offset("ref_move")
 
 
@@ -36,7 +36,7 @@ S_OBS, S_OBS_COV_Z, S_REF_MOVE = S.offset("obs"), S.offset("obs_cov_z"), S.offse
 def begin(t, pose, coil_currents, gains, state):
     """Reference and pose-rate estimate for this sample, into the state: from the
     velocity filter, or from the observer on pose and measured currents."""
-    started = state[S_STARTED] != 0.0
+    started = state[S_RUN_S] != 0.0
     reference(t, gains[G_REF:G_REF + 5], gains[G_EXC:G_EXC + 7], state[S_REF:S_REF + 5],
               gains[G_REF_RATE:G_REF_RATE + 5], gains[G_REF_SYNC] != 0.0, gains[G_REF_ACCEL:G_REF_ACCEL + 5],
               gains[G_REF_DECEL], gains[G_DT], started, pose, state[S_REF_MOVE:S_REF_MOVE + N_MOVE])
@@ -47,7 +47,7 @@ def begin(t, pose, coil_currents, gains, state):
                       gains[G_OBS_P0_Z:G_OBS_P0_Z + N_COV], state[S_OBS_COV_Z:S_OBS_COV_Z + N_COV])
     else:
         velocity_step(pose, gains[G_VEL_W], gains[G_VEL_ZETA], gains[G_DT], state, S_POSE_F, S_VEL, started)
-    state[S_STARTED] = 1.0
+    state[S_RUN_S] += gains[G_DT]
 
 
 @kernel_jit
