@@ -53,6 +53,7 @@ CONTROLLERS = [
                                                       "controller.adaptive.gamma.v3": 1e4,
                                                       "controller.adaptive.gamma.v1": 25.0,
                                                       "controller.adaptive.gamma.v5": 120.0,
+                                                      "controller.adaptive.load_gain_start": 1.0,
                                                       "controller.adaptive.hold_when_saturated": False})),
     ("adaptive, paper gains", "configs/paper000.yaml", {}),
     ("adaptive fast", "configs/adaptive_fast.yaml", {}),
