@@ -152,7 +152,8 @@ def test_a_dof_the_coils_could_not_deliver_does_not_adapt_further_that_way(compi
         law[LAW_HOLD_SATURATED] = hold
         est, s, u = est0.copy(), np.zeros(5), np.zeros(5)
         for _ in range(100):
-            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0, 0.0, excess_z, 0.0, 0.0), 1.0, 1.0)
+            law_fn(pose, vel, np.zeros(5), law, gamma, est0, est, 1e-4, s, u, (0.0, 0.0, excess_z, 0.0, 0.0),
+                   1.0, 1.0)
         assert s[2] > 0.0
         assert np.any(est[z_estimates] != est0[z_estimates]) == z_moves, (hold, excess_z)
         assert est[EST_V + 2] != est0[EST_V + 2] and est[2] != est0[2]   # psi's v and X's v adapt
@@ -202,7 +203,8 @@ def test_the_load_estimate_starts_fast_and_relaxes_to_its_gain(compiled):
     law_fn = adaptive_law if compiled else adaptive_law.py_func
     config = defaults()
     gains, state = make_arrays(config, adaptive)
-    start, tau = config["controller"]["adaptive"]["load_gain_start"], config["controller"]["adaptive"]["load_gain_tau_s"]
+    a = config["controller"]["adaptive"]
+    start, tau = a["load_gain_start"], a["load_gain_tau_s"]
     assert start > 1.0
     assert scale(gains, state) == pytest.approx(start)
     state[adaptive.S_RUN_S] = tau
@@ -341,3 +343,27 @@ def test_integral_separation_keeps_theta_under_the_papers_overshoot():
     assert out["separated"]["overshoot.theta"] < 3.3e-4 < out["always"]["overshoot.theta"]
     assert out["separated"]["settling_2pct_s.theta"] <= out["always"]["settling_2pct_s.theta"]
     assert out["separated"]["fault"] == "none"
+
+
+def test_a_live_switch_into_the_adaptive_law_inherits_the_running_controllers_age():
+    """bank.step copies the common state, run_s with it, on a bumpless switch: the
+    adaptive law switched in on a levitating stage does not start its load estimate
+    fast (a release is the controller's first sample, or a reset's fresh state)."""
+    from maglevd.controllers import bank, pid_kinematic
+    from maglevd.controllers.stages import S_RUN_S
+    from maglevd.controllers.table import CONTROLLERS
+    index = {c.module_name: i for i, c in enumerate(CONTROLLERS)}
+    pid, ada = index[pid_kinematic.__name__], index[adaptive.__name__]
+    config = defaults()
+    gains, state = bank.make_bank_arrays(config, active=pid)
+    dt = 1.0 / config["loop"]["rate_hz"]
+    pose, currents, volts = np.zeros(5), np.zeros(5), np.zeros(5)
+    for k in range(2000):                                            # 0.1 s under the PID
+        bank.step(k * dt, pose, currents, gains, state, volts)
+    gains[bank.PENDING], gains[bank.ACTIVE] = pid + 1.0, ada
+    bank.step(2000 * dt, pose, currents, gains, state, volts)
+    ada_state = state[bank.state_slice(ada)]
+    assert ada_state[S_RUN_S] == pytest.approx(2001 * dt)
+    a = config["controller"]["adaptive"]
+    assert adaptive.load_gain_scale(gains[bank.gains_slice(ada)], ada_state) == \
+        pytest.approx(1.0 + (a["load_gain_start"] - 1.0) * np.exp(-2001 * dt / a["load_gain_tau_s"]))

@@ -133,8 +133,8 @@ def test_an_excitation_is_not_a_move_the_held_integrator_runs():
 def test_a_null_rate_is_the_controllers_own_and_every_bank_slot_keeps_its_own():
     """controller.reference_rate.X, .Z and .psi default to null: the kinematic PID ramps X
     at 0.03 m/s, Z at 0.021 m/s and psi at 0.12 rad/s, the adaptive law Z at 0.016 m/s and
-    psi at 0.18 rad/s,
-    the others the common rates; a number set in the config is every controller's."""
+    psi at 0.18 rad/s, the others the common rates; a number set in the config is every
+    controller's."""
     from maglevd.config.loader import apply_override, defaults
     from maglevd.controllers import adaptive, bank, pid_kinematic, pid_naive
     from maglevd.controllers.layout import COMMON_GAINS

@@ -30,7 +30,7 @@ G_LOAD_GAIN = GAINS.offset("load_gain")           # start multiple, tau (s)
 # its settling from 0.045 to 0.043 s; at 0.15 rad/s and v5 60 psi settled too late in 7 %
 # of the Monte Carlo (docs/controllers.md, Headroom)
 # and Z at 0.016 m/s, not the others' 0.0225: a loaded carrier on weak magnets then meets
-# IA's limit later at the ramp's end (the +-20 % Monte Carlo over four seeds 994 / 1000
+# IA's limit later at the ramp's end (the +-20 % Monte Carlo over four seeds 993 / 1000
 # against 989, with load_gain_start; the empty Z settles in 0.042 s instead of 0.032)
 REFERENCE_RATE = {"Z": 0.016, "psi": 0.18}
 S_EST, S_S = STATE.offset("lateral"), STATE.offset("s")

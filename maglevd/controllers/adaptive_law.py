@@ -33,6 +33,11 @@ Beyond the paper, each selectable and off for the paper's exact laws:
               80 ms had sent psi 6 mrad past zero, and it had not settled after
               0.5 s while the estimates relaxed; with 0.35 kg it settled in
               0.19 s, 0.07 s with the hold (docs/controllers.md, Headroom)
+  load_gain   Z's load estimate v_hat3 adapts at load_gain x G_v (the caller's
+              multiple: adaptive.load_gain_scale, 3 at the release relaxing to
+              1; 1 is the paper's law), so the payload is learnt fast while the
+              loop at rest keeps the design's margins (docs/controllers.md,
+              "Slower Z ramps, and a load estimate that starts fast")
 """
 from hal.kernel_jit import kernel_jit
 

@@ -33,8 +33,8 @@ G_DT, G_EXC = COMMON_GAINS.offset("dt"), COMMON_GAINS.offset("exc")
 # left to brake a loaded carrier (0.35 kg: psi 0.066 s against 0.068 at 0.15; 0.40 kg: Z and
 # psi 0.094 s against 0.109 and 0.095; Monte Carlo PID 249/250 and 247/250 on the two seeds,
 # 247 and 246 at 0.15), for 0.007 s more empty (0.039 s).
-# Z ramps at 0.021 m/s, not the others' 0.0225: over four Monte Carlo seeds (1000 runs) 991
-# meet every limit against 980, the misses loaded carriers on weak magnets braked too late
+# Z ramps at 0.021 m/s, not the others' 0.0225: over four Monte Carlo seeds (1000 runs) 992
+# meet every limit against 983, the misses loaded carriers on weak magnets braked too late
 # at the ramp's end; the light payloads' slowest Z settling 0.047 s against 0.045 (at
 # 0.019-0.020 m/s 994-995 runs, but the light ones within 0.5-1.5 ms of the 0.05 s limit)
 REFERENCE_RATE = {"X": 0.03, "Z": 0.021, "psi": 0.12}
