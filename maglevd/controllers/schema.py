@@ -49,8 +49,9 @@ SECTIONS = {
         "observer": {
             "bandwidth_hz": Param([150.0] * 5, "floats", "Hz", "estimator poles per DOF: the noise-versus-lag "
                                   "trade (sets the white-acceleration process noise)", length=5, gt=0.0),
-            "pose": Param("estimated", "str", "", "pid kinematic: its error from the measured pose, or from the "
-                          "observer's estimate (less noise, more lag: what a fast design needs)",
+            "pose": Param("estimated", "str", "", "pid: its error from the measured pose (naive: the measured "
+                          "gaps), or from the observer's estimate (naive: its gaps; less noise, more lag: what a "
+                          "fast design needs)",
                           choices=("measured", "estimated")),
             "load_feedforward": Param(True, "bool", "", "cancel the static load the bias estimate has learnt "
                                       "(Z, phi, psi; -d/b added to the modal command), for pid and adaptive alike.  "
