@@ -59,11 +59,8 @@ def mass_ratio(gains, state):
 def load_gain_scale(gains, state):
     """gamma.v3's multiple this sample: controller.adaptive.load_gain_start relaxing
     to 1 with load_gain_tau_s over the time the controller has run (stages' run_s;
-    1 when the start is 1)."""
-    start = gains[G_LOAD_GAIN]
-    if start == 1.0:
-        return 1.0
-    return 1.0 + (start - 1.0) * math.exp(-state[S_RUN_S] / gains[G_LOAD_GAIN + 1])
+    exactly 1 when the start is 1)."""
+    return 1.0 + (gains[G_LOAD_GAIN] - 1.0) * math.exp(-state[S_RUN_S] / gains[G_LOAD_GAIN + 1])
 
 
 @kernel_jit

@@ -11,7 +11,7 @@ from maglevd.controllers.pid_law import integrates, pid_update
 from maglevd.controllers.rate_observer import load_mass_ratio
 from maglevd.controllers.reference import EXC_DOF, M_GOAL
 from maglevd.controllers.stages import (G_OBS_MASS, S_I_CMD, S_OBS, S_REF, S_REF_MOVE, S_U, S_VEL, begin,
-                                        finish_modal, load_feedforward, mass_scale)
+                                        estimated_pose, finish_modal, load_feedforward, mass_scale)
 
 GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("bang_threshold", 5),
                              ("bang_level", 5), ("estimated_pose", 1), ("integration_band", 5),
@@ -91,10 +91,9 @@ def fill_gains(config, gains):
     pid = config["controller"]["pid"]["kinematic"]
     for name in ("kp", "ki", "kd", "z_max"):
         gains[GAINS.slice(name)] = pid[name]
-    c = config["controller"]
     gains[GAINS.slice("integration_band")] = pid["integration_band"]
     gains[GAINS.slice("hold_while_moving")] = pid["hold_while_moving"]
-    gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and c["observer"]["pose"] == "estimated" else 0.0
+    gains[G_EST_POSE] = estimated_pose(config)
     bang = config["controller"]["pid"]["bang_bang"]
     if bang["enabled"]:
         gains[GAINS.slice("bang_threshold")] = bang["threshold"]

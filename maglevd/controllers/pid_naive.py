@@ -12,13 +12,14 @@ the measured gaps' noise through kp had put IA at 0.92 V rms at rest.
 from hal.kernel_jit import kernel_jit
 from maglevd.controllers.layout import COMMON_GAINS, COMMON_STATE
 from maglevd.controllers.pid_law import pid_update
-from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_VEL, begin, finish_currents
+from maglevd.controllers.stages import S_I_CMD, S_OBS, S_REF, S_VEL, begin, estimated_pose, finish_currents
 from maglevd.rt.kinematics import gaps_from_pose
 
 # sensor j drives coil PAIRING[j]
 PAIRING = (0, 4, 1, 2, 3)          # h1->I1, h2->ID, h3->I2, h4->IA, h5->IC
 
-GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("geometry", 2), ("estimated_pose", 1)])
+GAINS = COMMON_GAINS.extend([("kp", 5), ("ki", 5), ("kd", 5), ("z_max", 5), ("geometry", 2),
+                             ("estimated_pose", 1)])
 STATE = COMMON_STATE.extend([("integrator", 5), ("h", 5), ("h_ref", 5), ("h_dot", 5)])
 G_KP, G_KI, G_KD, G_ZMAX = GAINS.offset("kp"), GAINS.offset("ki"), GAINS.offset("kd"), GAINS.offset("z_max")
 G_GEOMETRY = GAINS.offset("geometry")
@@ -64,5 +65,4 @@ def fill_gains(config, gains):
         gains[GAINS.slice(name)] = pid[name]
     k = config["kinematics"]
     gains[GAINS.slice("geometry")] = (k["sensor_as"], k["sensor_bs"])
-    c = config["controller"]
-    gains[G_EST_POSE] = 1.0 if c["rates"] == "observer" and c["observer"]["pose"] == "estimated" else 0.0
+    gains[G_EST_POSE] = estimated_pose(config)

@@ -50,6 +50,13 @@ def begin(t, pose, coil_currents, gains, state):
     state[S_RUN_S] += gains[G_DT]
 
 
+def estimated_pose(config):
+    """1.0 where a PID's errors come from the observer's pose (controller.observer.pose:
+    estimated, with the observer running), else 0.0: its gains' estimated_pose flag."""
+    c = config["controller"]
+    return 1.0 if c["rates"] == "observer" and c["observer"]["pose"] == "estimated" else 0.0
+
+
 @kernel_jit
 def finish_currents(coil_currents, gains, state, amp_volts):
     """Limit the coil current commands in the state and run the current loops."""
