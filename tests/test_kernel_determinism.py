@@ -4,9 +4,13 @@ loaded from numba's cache.  With LLVM free to reassociate the plant's sums
 differed in the last bit from the second sample on, and in 5 of the 500 runs of
 configs/campaigns/robustness.yaml in their figures at rest, so a campaign row
 compiled fresh on one worker was not what `maglevd campaign rerun` gave from
-the cache.  One controller's cycle carries the whole plant (inlined into it), so
-the adaptive law's alone is compiled here: the PID's cycle added 15 s of cold
-compile for the same plant code."""
+the cache.  The plant is the only fastmath code (the controllers are strict
+IEEE), and any controller's cycle carries the whole plant inlined into it, so
+the cycle compiled here is the one with 0 V on every coil (`controller.type:
+none`) from the Table II offsets with a payload on weak magnets: the carrier
+falls and rolls onto its stops through every term of the plant.  Its cold
+compile is about 8 s; the adaptive law's cycle took 30 s of the suite for the
+same plant code."""
 import json
 import os
 import subprocess
@@ -21,7 +25,7 @@ import numpy as np
 from maglevd.config.loader import load
 from maglevd.campaign.run_one import simulate
 out = {}
-for controller in ("adaptive",):
+for controller in ("none",):
     config = load("configs/table2.yaml", ["controller.type=" + controller, "plant.payload_mass=0.2",
                                           "plant.magnet_br=1.1"])
     rows, loop = simulate(config, 0.1)
@@ -45,7 +49,7 @@ def test_the_same_run_gives_the_same_samples_compiled_fresh_and_loaded_from_the_
     env.pop("NUMBA_CACHE_DIR", None)
     fresh = _run(env)
     cached = _run(env)
-    for controller in ("adaptive",):
+    for controller in ("none",):
         assert fresh[controller][1] == 0, "the first process should have compiled"
         assert cached[controller][1] > 0, "the second process should have loaded the kernels from the cache"
         assert fresh[controller][0] == cached[controller][0], controller

@@ -104,7 +104,9 @@ def installed():
     sd = Systemd(d / "ns")
     try:
         sd.run("/usr/bin/python3", "-m", "venv", "/opt/maglevd")
-        sd.run("/opt/maglevd/bin/pip", "install", "-q", str(src), timeout=900)
+        # --no-compile: the service writes the bytecode of what it imports on its first start;
+        # compiling all of scipy's, pandas' and pyarrow's up front took 12 of the install's 29 s
+        sd.run("/opt/maglevd/bin/pip", "install", "-q", "--no-compile", str(src), timeout=900)
         sd.run("ln", "-sf", "/opt/maglevd/bin/maglevd", "/usr/local/bin/maglevd")
         r = sd.run("sh", str(src / "scripts" / "install_service.sh"))
         assert "daemon-reload done" in r.stdout, r.stdout + r.stderr
