@@ -11,6 +11,8 @@ directory and a fresh compile, never stale code; the newest few are kept.
 The base directory: NUMBA_CACHE_DIR, else systemd's CACHE_DIRECTORY, else
 $XDG_CACHE_HOME/maglevd or ~/.cache/maglevd.
 """
+import contextlib
+import fcntl
 import hashlib
 import os
 import shutil
@@ -87,3 +89,22 @@ def configure():
     else:                               # numba reads it when imported (not importing it here keeps
         os.environ["NUMBA_CACHE_DIR"] = d       # `maglevd status` and the other clients quick)
     _prune(base)
+
+
+@contextlib.contextmanager
+def compile_lock(name):
+    """Held while this process compiles (or loads) the kernels called `name` into this
+    machine's cache: another process asking for the same waits, then loads them from
+    the cache instead of compiling them beside it (a campaign's workers start
+    together; maglevd.campaign.runner.WarmUp).  Without a writable cache, no lock."""
+    path = os.path.join(cache_dir(), "compiling-" + "".join(c if c.isalnum() or c in "-_." else "_" for c in name))
+    try:
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)                    # releases the lock

@@ -140,6 +140,31 @@ def test_guided_batches_cover_every_run_once_in_order_and_shrink(n_runs, n_threa
         assert sizes[0] == MAX_BATCH and sizes[-2] == MIN_BATCH
 
 
+def test_the_compile_lock_makes_a_second_process_wait_for_the_first(tmp_path, monkeypatch):
+    """hal.kernel_cache.compile_lock: while one holder compiles, another asking for the
+    same name waits (flock: open file descriptions conflict between threads too), one
+    asking for another name does not."""
+    import threading
+    from hal import kernel_cache
+    monkeypatch.setattr(kernel_cache, "cache_dir", lambda: str(tmp_path))
+    got = {}
+
+    def take(name, key):
+        with kernel_cache.compile_lock(name):
+            got[key] = True
+
+    with kernel_cache.compile_lock("pid-sim"):
+        same = threading.Thread(target=take, args=("pid-sim", "same"))
+        other = threading.Thread(target=take, args=("adaptive-sim", "other"))
+        same.start()
+        other.start()
+        other.join(10)
+        same.join(0.3)
+        assert got == {"other": True}              # the same name is still waiting
+    same.join(10)
+    assert got == {"other": True, "same": True}
+
+
 def test_a_campaign_on_the_embedded_cluster_and_rerun_bit_exact(tmp_path):
     spec = write_spec(tmp_path, SMALL, LIMITS)
     out = tmp_path / "out"

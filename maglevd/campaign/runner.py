@@ -60,10 +60,19 @@ class WarmUp(WorkerPlugin):
                      for c in self.configs)
 
     def setup(self, worker):
+        """Each worker begins with another controller (by its index) and holds the
+        host's compile lock of each while it compiles it: on a cold cache two
+        workers compile two controllers side by side, then each loads the other's
+        from the cache, instead of both compiling both (a cold pid + adaptive
+        campaign on 2 workers: docs/campaign_speed.md)."""
         import gc
+        from hal.kernel_cache import compile_lock
         from maglevd.campaign.run_one import run_config
-        for config in self.configs:               # the cycle's kernels and the figures' (run_figures)
-            run_config(config, 20 / config["loop"]["rate_hz"])   # an invalid sample: a row, not an error
+        todo = list(zip(self.configs, self.key()))
+        first = _worker_index(worker) % max(len(todo), 1)
+        for config, what in todo[first:] + todo[:first]:
+            with compile_lock("-".join(map(str, what))):  # the cycle's kernels and the figures' (run_figures)
+                run_config(config, 20 / config["loop"]["rate_hz"])   # an invalid sample: a row, not an error
         # the worker's ~150 000 objects (Dask, numba, the configs) out of the collector's
         # reach: a full collection walked them all, about 50 ms a campaign in each worker
         gc.collect()
@@ -73,6 +82,12 @@ class WarmUp(WorkerPlugin):
         """Replaced by the next campaign's (or removed): what was frozen is collectable again."""
         import gc
         gc.unfreeze()
+
+
+def _worker_index(worker):
+    """A LocalCluster's workers are named 0, 1, ...; others (`dask worker`) by their address."""
+    import zlib
+    return worker.name if isinstance(worker.name, int) else zlib.crc32(str(worker.address).encode())
 
 
 def register_warm_up(client, warm_up):
