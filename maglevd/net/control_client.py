@@ -1,4 +1,7 @@
 """Talk to a running daemon's control endpoint (used by the CLI and tests)."""
+import os
+import socket
+
 import msgpack
 import zmq
 
@@ -9,6 +12,9 @@ class DaemonUnreachable(RuntimeError):
 
 def request(endpoint, message, timeout_s=5.0):
     """Send one request map; returns the reply map or raises DaemonUnreachable."""
+    why = nobody_listens(endpoint)
+    if why:
+        raise DaemonUnreachable(why)
     ctx = zmq.Context.instance()
     sock = ctx.socket(zmq.REQ)
     sock.setsockopt(zmq.LINGER, 0)
@@ -24,3 +30,25 @@ def request(endpoint, message, timeout_s=5.0):
         raise DaemonUnreachable(f"{endpoint}: {e}") from None
     finally:
         sock.close(0)
+
+
+def nobody_listens(endpoint):
+    """Why no daemon can answer at an ipc:// endpoint, known at once: its socket file
+    is missing, or nothing accepts on it (left by a daemon that was killed).  None
+    otherwise (and for tcp://, where only the request itself can tell): ZeroMQ
+    would wait out the whole timeout for either."""
+    if not endpoint.startswith("ipc://") or endpoint.startswith("ipc://@"):     # @: the abstract namespace
+        return None
+    path = endpoint[len("ipc://"):]
+    if not os.path.exists(path):
+        return f"no maglevd at {endpoint}: {path} does not exist"
+    probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)     # what ZeroMQ's ipc:// is
+    try:
+        probe.connect(path)
+    except ConnectionRefusedError:
+        return f"no maglevd at {endpoint}: nothing accepts on {path} (left by a daemon that was killed?)"
+    except OSError:
+        return None                     # not ours to judge (permissions, say): ZeroMQ's answer
+    finally:
+        probe.close()
+    return None
