@@ -480,6 +480,34 @@ def test_keep_failing_writes_the_log_of_every_failing_run_only(tmp_path):
     assert rep["dof"]["X"]["resolution_rms"] == rows[1]["resolution_rms.X"]          # the same run, bit-exact
 
 
+def test_bound_tells_the_controllers_misses_from_the_specs(tmp_path):
+    """maglevd campaign bound: a run that missed X's settling limit gets the LP's least
+    settling time on its plant (sim_plant.fastest_settle, X alone, the limit's band);
+    within the limit the miss is the controller's, past it the spec's.  The campaign's
+    directory is made as `campaign run` makes it, its one row written by hand (the
+    bound reads the row's settling and the run's config; no simulation needed)."""
+    from maglevd.campaign.bound import bound_misses, settling_limits
+    spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.1]}}, ["settling_5pct_s.X <= 1.0e-9"])
+    camp = load_campaign(spec)
+    out = tmp_path / "out"
+    ResultStore(str(out), camp).write([{"run_id": 0, "seed": camp.runs[0].seed, "invalid": "", "worker": "test",
+                                        "param:plant.payload_mass": 0.1, "settling_5pct_s.X": 0.9}])
+    r = maglevd("campaign", "bound", str(out), "--json", timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    (entry,) = got["runs"]
+    assert entry["dofs"] == ["X"] and entry["whose"] == "spec" and got["spec"] == 1
+    assert 1.0e-9 < entry["bound_s"] < 0.05                 # the LP moves X within its 5 % band, not at once
+    # the same plant against a limit the LP can meet: the controller's miss
+    (mine,) = bound_misses(camp.runs, ResultStore(str(out)).rows(), parse_limits(["settling_5pct_s.X <= 0.5"]), 5)
+    assert mine["whose"] == "controller" and mine["bound_s"] == entry["bound_s"]
+    assert bound_misses(camp.runs, ResultStore(str(out)).rows(), parse_limits(["settling_5pct_s.X <= 1.0"]), 5) == []
+    with pytest.raises(ValueError, match="one band"):
+        settling_limits(parse_limits(["settling_5pct_s.X <= 0.1", "settling_2pct_s.Z <= 0.1"]))
+    r = maglevd("campaign", "bound", str(out), "--runs", "0")
+    assert r.returncode == 2 and "--runs" in r.stderr
+
+
 def test_the_yield_per_controller_and_the_payload_held_per_controller():
     from maglevd.campaign.analysis import analyse
     meta = {"runs": 8, "keys": ["controller.type", "plant.payload_mass"],

@@ -1,4 +1,4 @@
-"""`maglevd campaign run | report | rerun`: many simulated runs over a design, on Dask."""
+"""`maglevd campaign run | report | plot | worst | bound | rerun`: many simulated runs over a design, on Dask."""
 import json
 import os
 import sys
@@ -177,6 +177,44 @@ def _static_limit(camp):
     return out
 
 
+def cmd_bound(args):
+    """Per run that missed a settling limit: the least settling time any controller
+    could reach on its plant (maglevd.campaign.bound), and whose miss it is."""
+    from maglevd.campaign.bound import bound_misses
+    from maglevd.campaign.results import ResultStore
+    try:
+        if args.runs < 1:
+            raise ConfigError(f"--runs: a positive number, got {args.runs}")
+        store = ResultStore(args.dir)
+        camp = _campaign(args.dir, store.meta)
+    except (ConfigError, OSError, ValueError) as e:
+        return fail(f"{args.dir}: {e}")
+    if not args.json:
+        print("least settling time any controller could reach on each plant that missed a settling limit "
+              "(sim_plant.fastest_settle: LP on the linearised plant, each coil within its limit or what the "
+              "clamp drives through its resistance; about a 1 ms step), seconds:")
+        print(f"{'run':>6s}  {'missed':14s} {'settling in the run':28s} {'limit':>6s} {'bound':>7s}  whose")
+
+    def line(e):
+        if args.json:
+            return
+        settled = ", ".join(f"{d} {v:.4f}" for d, v in e["settling_s"].items())
+        bound = "none" if e["bound_s"] is None else f"{e['bound_s']:.4f}"
+        print(f"{e['run_id']:6d}  {','.join(e['dofs']):14s} {settled:28s} {e['limit_s']:6.3f} {bound:>7s}  "
+              f"{'the controller' if e['whose'] == 'controller' else 'the spec'}", flush=True)
+    try:
+        entries = bound_misses(camp.runs, store.rows(), camp.limits, args.runs, line)
+    except ValueError as e:
+        return fail(f"{args.dir}: {e}")
+    ours = sum(e["whose"] == "controller" for e in entries)
+    if args.json:
+        print(json.dumps({"runs": entries, "controller": ours, "spec": len(entries) - ours}, indent=2))
+    else:
+        print(f"{len(entries)} run(s) bounded: {ours} could meet their limit (the controller's miss), "
+              f"{len(entries) - ours} could not with any controller (the spec's)")
+    return 0
+
+
 def cmd_rerun(args):
     """One run again, bit-exactly, into an MCAP; prints its metrics beside the stored row."""
     from maglevd.campaign.results import ResultStore
@@ -246,6 +284,13 @@ def register(sub):
     q.add_argument("--workers", type=int, help="worker processes of the embedded cluster (default: the cores)")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_worst)
+    q = c.add_parser("bound", help="per run that missed a settling limit: the least settling time any "
+                                   "controller could reach on its plant (an LP), and whose miss it is")
+    q.add_argument("dir")
+    q.add_argument("--runs", type=int, default=20, help="bound at most this many runs, by run id (default 20; "
+                                                       "seconds each)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_bound)
     q = c.add_parser("rerun", help="re-run one run bit-exactly into an MCAP and compare its metrics")
     q.add_argument("dir")
     q.add_argument("run_id", type=int)
