@@ -486,7 +486,7 @@ def test_bound_tells_the_controllers_misses_from_the_specs(tmp_path):
     within the limit the miss is the controller's, past it the spec's.  The campaign's
     directory is made as `campaign run` makes it, its one row written by hand (the
     bound reads the row's settling and the run's config; no simulation needed)."""
-    from maglevd.campaign.bound import bound_misses, settling_limits
+    from maglevd.campaign.bound import bound_misses, settling_limits, whose
     spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.1]}}, ["settling_5pct_s.X <= 1.0e-9"])
     camp = load_campaign(spec)
     out = tmp_path / "out"
@@ -498,9 +498,9 @@ def test_bound_tells_the_controllers_misses_from_the_specs(tmp_path):
     (entry,) = got["runs"]
     assert entry["dofs"] == ["X"] and entry["whose"] == "spec" and got["spec"] == 1
     assert 1.0e-9 < entry["bound_s"] < 0.05                 # the LP moves X within its 5 % band, not at once
-    # the same plant against a limit the LP can meet: the controller's miss
-    (mine,) = bound_misses(camp.runs, ResultStore(str(out)).rows(), parse_limits(["settling_5pct_s.X <= 0.5"]), 5)
-    assert mine["whose"] == "controller" and mine["bound_s"] == entry["bound_s"]
+    # within the limit the controller's miss; no bound up to the LP's horizon, the spec's
+    assert whose(entry["bound_s"], 0.5) == "controller" and whose(None, 0.5) == "spec"
+    assert whose(entry["bound_s"], entry["bound_s"]) == "controller"
     assert bound_misses(camp.runs, ResultStore(str(out)).rows(), parse_limits(["settling_5pct_s.X <= 1.0"]), 5) == []
     with pytest.raises(ValueError, match="one band"):
         settling_limits(parse_limits(["settling_5pct_s.X <= 0.1", "settling_2pct_s.Z <= 0.1"]))

@@ -56,6 +56,12 @@ def least_settling_s(config, dofs, band):
     return None if r is None else float(r[0])
 
 
+def whose(bound_s, limit_s):
+    """'controller' when some controller could meet the limit (the bound is within
+    it), else 'spec' (no bound up to the LP's horizon is None)."""
+    return "controller" if bound_s is not None and bound_s <= limit_s else "spec"
+
+
 def bound_misses(runs, rows, limits, most, on_row=None):
     """One entry per run that missed a settling limit (the first `most` by run id):
     run_id, the DOFs missed, their settling in the run, the limit, the bound and
@@ -77,8 +83,7 @@ def bound_misses(runs, rows, limits, most, on_row=None):
         limit = min(seconds[d][1] for d in dofs)
         bound = least_settling_s(configs[row["run_id"]], dofs, band)
         entry = {"run_id": row["run_id"], "dofs": dofs, "settling_s": {d: row[seconds[d][0]] for d in dofs},
-                 "limit_s": limit, "bound_s": bound,
-                 "whose": "controller" if bound is not None and bound <= limit else "spec"}
+                 "limit_s": limit, "bound_s": bound, "whose": whose(bound, limit)}
         out.append(entry)
         if on_row:
             on_row(entry)
