@@ -8,9 +8,10 @@ the cache.  The plant is the only fastmath code (the controllers are strict
 IEEE), and any controller's cycle carries the whole plant inlined into it, so
 the cycle compiled here is the one with 0 V on every coil (`controller.type:
 none`) from the Table II offsets with a payload on weak magnets: the carrier
-falls and rolls onto its stops through every term of the plant.  Its cold
-compile is about 8 s; the adaptive law's cycle took 30 s of the suite for the
-same plant code."""
+falls and rolls onto its stops through every term of the plant.  The test
+takes about 19 s (a fresh compile, then a load from the cache); with the
+adaptive law's cycle it took 31 s for the same plant code.  With 'reassoc'
+put back into the plant's fastmath flags it fails (checked)."""
 import json
 import os
 import subprocess
