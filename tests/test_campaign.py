@@ -183,6 +183,8 @@ def test_a_campaign_on_the_embedded_cluster_and_rerun_bit_exact(tmp_path):
     assert json.loads(pq.read_schema(part).metadata[b"maglevd.campaign"])["limits"] == LIMITS
     r = maglevd("campaign", "report", str(out))
     assert r.returncode == 0 and "6 of 6 runs finished, 0 invalid" in r.stdout and "Clopper-Pearson" in r.stdout
+    assert "6/6" in r.stdout.split("settling_5pct_s.X <= 0.04")[1].split("\n")[0]    # all settled: no pointer
+    assert "campaign bound" not in r.stdout                                            # to campaign bound
     rep = json.loads(maglevd("campaign", "report", str(out), "--json").stdout)
     assert [lim["limit"] for lim in rep["limits"]] == LIMITS
     assert sum(w["runs"] for w in rep["workers"]) == 6                     # every run, by the worker that ran it
@@ -506,6 +508,8 @@ def test_bound_tells_the_controllers_misses_from_the_specs(tmp_path):
         settling_limits(parse_limits(["settling_5pct_s.X <= 0.1", "settling_2pct_s.Z <= 0.1"]))
     r = maglevd("campaign", "bound", str(out), "--runs", "0")
     assert r.returncode == 2 and "--runs" in r.stderr
+    r = maglevd("campaign", "report", str(out))                  # the report points at it
+    assert r.returncode == 0 and "maglevd campaign bound DIR" in r.stdout, r.stdout + r.stderr
 
 
 def test_the_yield_per_controller_and_the_payload_held_per_controller():

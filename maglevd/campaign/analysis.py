@@ -229,6 +229,9 @@ def format_text(rep):
     for lim in rep["limits"]:
         lines.append(f"  {lim['limit']:40s} {lim['passed']:6d}/{lim['of']:<6d} {100 * lim['yield']:6.1f} % "
                      f"[{100 * lim['low']:.1f}, {100 * lim['high']:.1f}]")
+    if any(lim["limit"].startswith("settling_") and lim["passed"] < lim["of"] for lim in rep["limits"]):
+        lines.append("  (runs missed a settling limit: `maglevd campaign bound DIR` tells whether any controller "
+                     "could have met it on their plants)")
     if rep["worst"]:
         lines.append("worst run per limited metric:")
         for w in rep["worst"]:
