@@ -493,17 +493,19 @@ def test_bound_tells_the_controllers_misses_from_the_specs(tmp_path):
     camp = load_campaign(spec)
     out = tmp_path / "out"
     ResultStore(str(out), camp).write([{"run_id": 0, "seed": camp.runs[0].seed, "invalid": "", "worker": "test",
-                                        "param:plant.payload_mass": 0.1, "settling_5pct_s.X": 0.9}])
+                                        "param:plant.payload_mass": 0.1, "settling_5pct_s.X": float("nan")}])
     r = maglevd("campaign", "bound", str(out), "--json", timeout=300)
     assert r.returncode == 0, r.stderr
     got = json.loads(r.stdout)
     (entry,) = got["runs"]
     assert entry["dofs"] == ["X"] and entry["whose"] == "spec" and got["spec"] == 1
+    assert entry["settling_s"] == {"X": None}               # never settled (NaN): a miss, and strict JSON
     assert 1.0e-9 < entry["bound_s"] < 0.05                 # the LP moves X within its 5 % band, not at once
     # within the limit the controller's miss; no bound up to the LP's horizon, the spec's
     assert whose(entry["bound_s"], 0.5) == "controller" and whose(None, 0.5) == "spec"
     assert whose(entry["bound_s"], entry["bound_s"]) == "controller"
-    assert bound_misses(camp.runs, ResultStore(str(out)).rows(), parse_limits(["settling_5pct_s.X <= 1.0"]), 5) == []
+    settled = [dict(ResultStore(str(out)).rows()[0], **{"settling_5pct_s.X": 0.9})]
+    assert bound_misses(camp.runs, settled, parse_limits(["settling_5pct_s.X <= 1.0"]), 5) == []
     with pytest.raises(ValueError, match="one band"):
         settling_limits(parse_limits(["settling_5pct_s.X <= 0.1", "settling_2pct_s.Z <= 0.1"]))
     r = maglevd("campaign", "bound", str(out), "--runs", "0")

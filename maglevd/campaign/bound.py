@@ -58,7 +58,7 @@ def least_settling_s(config, dofs, band):
 
 def whose(bound_s, limit_s):
     """'controller' when some controller could meet the limit (the bound is within
-    it), else 'spec' (no bound up to the LP's horizon is None)."""
+    it), else 'spec' (a bound past it, or None: none up to the LP's horizon)."""
     return "controller" if bound_s is not None and bound_s <= limit_s else "spec"
 
 

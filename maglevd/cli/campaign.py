@@ -208,7 +208,8 @@ def cmd_bound(args):
         return fail(f"{args.dir}: {e}")
     ours = sum(e["whose"] == "controller" for e in entries)
     if args.json:
-        print(json.dumps({"runs": entries, "controller": ours, "spec": len(entries) - ours}, indent=2))
+        from maglevd.tools.report import report_json          # strict: a run that never settled is null, not NaN
+        print(report_json({"runs": entries, "controller": ours, "spec": len(entries) - ours}))
     else:
         print(f"{len(entries)} run(s) bounded: {ours} could meet their limit (the controller's miss), "
               f"{len(entries) - ours} could not with any controller (the spec's)")
