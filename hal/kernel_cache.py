@@ -52,7 +52,12 @@ def _host():
     """This machine's name, in the directory name: nodes of a cluster that share a home
     directory must not write one numba cache at once (numba's cache is not safe for
     that: maglevd.campaign's workers)."""
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in socket.gethostname()) or "host"
+    return _file_name(socket.gethostname()) or "host"
+
+
+def _file_name(text):
+    """text with everything but letters, digits and -_. as _: safe in a file name."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
 
 
 def cache_dir():
@@ -97,7 +102,7 @@ def compile_lock(name):
     machine's cache: another process asking for the same waits, then loads them from
     the cache instead of compiling them beside it (a campaign's workers start
     together; maglevd.campaign.runner.WarmUp).  Without a writable cache, no lock."""
-    path = os.path.join(cache_dir(), "compiling-" + "".join(c if c.isalnum() or c in "-_." else "_" for c in name))
+    path = os.path.join(cache_dir(), "compiling-" + _file_name(name))
     try:
         fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
     except OSError:

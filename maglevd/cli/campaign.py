@@ -196,14 +196,12 @@ def cmd_bound(args):
         print(f"{'run':>6s}  {'missed':14s} {'settling in the run':28s} {'limit':>6s} {'bound':>7s}  whose")
 
     def line(e):
-        if args.json:
-            return
         settled = ", ".join(f"{d} {v:.4f}" for d, v in e["settling_s"].items())
         bound = "none" if e["bound_s"] is None else f"{e['bound_s']:.4f}"
         print(f"{e['run_id']:6d}  {','.join(e['dofs']):14s} {settled:28s} {e['limit_s']:6.3f} {bound:>7s}  "
               f"{'the controller' if e['whose'] == 'controller' else 'the spec'}", flush=True)
     try:
-        entries = bound_misses(camp.runs, store.rows(), camp.limits, args.runs, line)
+        entries = bound_misses(camp.runs, store.rows(), camp.limits, args.runs, None if args.json else line)
     except ValueError as e:
         return fail(f"{args.dir}: {e}")
     ours = sum(e["whose"] == "controller" for e in entries)

@@ -120,10 +120,8 @@ SECTIONS = {
                                        "null = the controller's own (X: the kinematic PID 0.03 m/s, its X "
                                        "integrator held while the reference moves, the others a step; Z: the "
                                        "adaptive law 0.016 m/s, the kinematic PID 0.021, the others 0.0225; psi: "
-                                       "the adaptive law "
-                                       "0.18 rad/s, the kinematic PID 0.12, the others 0.15; "
-                                       "a log records the null, "
-                                       "so its replay takes the code's value then: pin the rate where a log "
+                                       "the adaptive law 0.18 rad/s, the kinematic PID 0.12, the others 0.15; "
+                                       "a log records the null, so its replay takes the code's value then: pin the rate where a log "
                                        "must replay across versions)",
                                        min=0.0, nullable=True, absent=0.0)
                            for name in DOF_NAMES},
