@@ -36,3 +36,7 @@ controller:
       kp: [19390, 3036, 7.5753e+05, 36124, 76845]
       ki: [2.311e+06, 3.6238e+05, 9.0716e+07, 4.3267e+06, 9.1931e+06]
       kd: [40.953, 6.4217, 1607.6, 76.673, 162.91]
+      # Z's D term on the measured rate alone, as this design was validated: feeding the ramp's
+      # rate forward (the default design's) changed its Monte Carlo by a run or none (995/1000
+      # and 993 against 995 and 994 over 1000 runs, seeds 2026 and 7)
+      rate_feedforward: [0, 0, 0, 0, 0]

@@ -59,12 +59,42 @@ def profile(tau, accel, decel):
 
 
 @kernel_jit
+def profile_speed(tau, accel, decel):
+    """d profile / d tau: the speed of the move at tau, in its fraction per unit of tau."""
+    if tau >= 1.0 or tau < 0.0:
+        return 0.0
+    speed = 1.0 / (1.0 - 0.5 * accel - 0.5 * decel)
+    if tau < accel:
+        return speed * tau / accel
+    if tau <= 1.0 - decel:
+        return speed
+    return speed * (1.0 - (tau - (1.0 - decel)) / decel)
+
+
+@kernel_jit
 def move_duration(move, rate, accel, decel, i):
     """Seconds DOF i's part of the move takes at its own rate (the cruise at
     `rate`, longer by its acceleration and the deceleration)."""
     if rate[i] <= 0.0:
         return 0.0
     return abs(move[M_GOAL + i] - move[M_START + i]) / rate[i] / (1.0 - 0.5 * accel[i] - 0.5 * decel)
+
+
+@kernel_jit
+def move_rate(move, rate, sync, accel, decel, i):
+    """DOF i's reference rate this sample along the move under way (m/s, rad/s), the
+    slope of what reference() gave: 0 on a DOF that steps, before the move's first
+    step and once it has arrived.  (Under an excitation the move does not advance,
+    and the caller takes no rate.)"""
+    if rate[i] <= 0.0 or move[M_ELAPSED] <= 0.0:
+        return 0.0
+    d = move_duration(move, rate, accel, decel, i)
+    if sync:
+        for k in range(5):
+            d = max(d, move_duration(move, rate, accel, decel, k))
+    if d <= 0.0:
+        return 0.0
+    return (move[M_GOAL + i] - move[M_START + i]) * profile_speed(move[M_ELAPSED] / d, accel[i], decel) / d
 
 
 @kernel_jit

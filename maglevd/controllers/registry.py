@@ -33,6 +33,15 @@ def reference_rates(config, module=None):
     return [rates[n] if rates[n] is not None else own[n] for n in DOF_NAMES]
 
 
+def reference_accelerations(config, module=None):
+    """Per DOF the share of a ramp spent accelerating: controller.reference_acceleration,
+    and where that is null the controller module's own (its REFERENCE_ACCELERATION),
+    else 0.  module None: the configured controller's."""
+    own = getattr(module or controller_module(config), "REFERENCE_ACCELERATION", {})
+    shares = config["controller"]["reference_acceleration"]
+    return [shares[n] if shares[n] is not None else own.get(n, 0.0) for n in DOF_NAMES]
+
+
 def _fill_common(config, gains, module):
     c = config["controller"]
     g = lambda name: gains[COMMON_GAINS.slice(name)]   # noqa: E731
@@ -50,7 +59,7 @@ def _fill_common(config, gains, module):
     g("ref")[:] = [c["reference"][n] for n in DOF_NAMES]
     g("ref_rate")[:] = reference_rates(config, module)
     g("ref_sync")[:] = 1.0 if c["reference_coordinated"] else 0.0
-    g("ref_accel")[:] = [c["reference_acceleration"][n] for n in DOF_NAMES]
+    g("ref_accel")[:] = reference_accelerations(config, module)
     g("ref_decel")[:] = c["reference_deceleration"]
     if c["rates"] == "observer":
         from maglevd.controllers.rate_observer import MASS_SCALED_DOFS, observer_gains, startup_gains

@@ -130,11 +130,14 @@ SECTIONS = {
                                        "false: each DOF at its own reference_rate.  Off by default: all DOFs "
                                        "then stop at once, which from the Table II offsets with a payload "
                                        "saturates IA (Monte Carlo 82 % against 94 %, docs/controllers.md)"),
-        "reference_acceleration": {name: Param(0.0, "float", "", "the fraction of each of this DOF's ramps spent "
+        "reference_acceleration": {name: Param(None, "float", "", "the fraction of each of this DOF's ramps spent "
                                                "accelerating from rest at its start (0: the ramp starts at full "
                                                "speed, and its rate error kicks the coils at the release; its sum "
                                                "with reference_deceleration at most 1; coordinated moves are "
-                                               "straight lines only with equal shares)", min=0.0, max=1.0, absent=0.0)
+                                               "straight lines only with equal shares); null = the controller's "
+                                               "own (Z: the kinematic PID 0.2, which feeds the reference's rate "
+                                               "forward; everything else 0)", min=0.0, max=1.0, nullable=True,
+                                               absent=0.0)
                                    for name in DOF_NAMES},
         "reference_deceleration": Param(0.6, "float", "", "the fraction of each ramp's time spent decelerating "
                                         "to rest at its end (0: the ramp ends at full speed, and the coils must "
@@ -168,6 +171,12 @@ SECTIONS = {
                                            "and phi: Z and psi carry a payload's load and moment during the move "
                                            "(Monte Carlo, docs/controllers.md)", length=5, min=0.0, max=1.0,
                                            absent=[0.0] * 5),
+                "rate_feedforward": Param([0.0, 0.0, 1.0, 0.0, 0.0], "floats", "", "per DOF, the share of the "
+                                          "reference's rate along a move in the D term, kd (f dref/dt - rate) "
+                                          "(0: kd damps the measured rate alone, and the carrier lags a ramp).  Z "
+                                          "then follows its ramp, so from the Table II offsets it settles as the "
+                                          "ramp ends (docs/controllers.md, Monte Carlo); a step or an excitation "
+                                          "has no rate to feed", length=5, min=0.0, max=1.0, absent=[0.0] * 5),
             },
             "naive": {           # sensor j -> nearest coil, A per m of sensor reading
                 "kp": Param(NAIVE_KP, "floats", "A/m", "sensors 1..5", length=5, min=0.0),
@@ -227,10 +236,11 @@ SECTIONS = {
 
 def _ramp_shares(config):
     c = config["controller"]
-    for name in DOF_NAMES:
-        accel = c["reference_acceleration"][name]
+    from maglevd.controllers.registry import reference_accelerations
+    for name, accel in zip(DOF_NAMES, reference_accelerations(config)):
         if accel + c["reference_deceleration"] > 1.0:
-            return (f"controller.reference_acceleration.{name} ({accel}) + controller.reference_deceleration "
+            given = accel if c["reference_acceleration"][name] is not None else f"null: the controller's own {accel}"
+            return (f"controller.reference_acceleration.{name} ({given}) + controller.reference_deceleration "
                     f"({c['reference_deceleration']}) exceed 1: a ramp cannot spend more than its whole time "
                     "speeding up and slowing down")
     return None
