@@ -119,7 +119,7 @@ SECTIONS = {
                                        "with a rate starts from the measured pose (a soft start); 0 = a step; "
                                        "null = the controller's own (X: the kinematic PID 0.03 m/s, its X "
                                        "integrator held while the reference moves, the others a step; Z: the "
-                                       "adaptive law 0.016 m/s, the kinematic PID 0.021, the others 0.0225; psi: "
+                                       "adaptive law 0.016 m/s, the kinematic PID 0.017, the others 0.0225; psi: "
                                        "the adaptive law 0.18 rad/s, the kinematic PID 0.12, the others 0.15; "
                                        "a log records the null, so its replay takes the code's value then: pin the rate where a log "
                                        "must replay across versions)",
