@@ -235,11 +235,12 @@ SECTIONS = {
 
 
 def _ramp_shares(config):
+    from maglevd.controllers.registry import reference_accelerations     # registry imports this module
     c = config["controller"]
-    from maglevd.controllers.registry import reference_accelerations
     for name, accel in zip(DOF_NAMES, reference_accelerations(config)):
         if accel + c["reference_deceleration"] > 1.0:
-            given = accel if c["reference_acceleration"][name] is not None else f"null: the controller's own {accel}"
+            given = accel if c["reference_acceleration"][name] is not None else \
+                f"null: the controller's own {accel}"
             return (f"controller.reference_acceleration.{name} ({given}) + controller.reference_deceleration "
                     f"({c['reference_deceleration']}) exceed 1: a ramp cannot spend more than its whole time "
                     "speeding up and slowing down")
