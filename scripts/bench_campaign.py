@@ -119,7 +119,8 @@ def main():
     a = ap.parse_args()
     from maglevd.campaign.results import ResultStore
     from maglevd.campaign.run_one import run_config, simulate, simulate_figure_columns
-    from maglevd.campaign.runner import WarmUp, open_client, register_warm_up, run_campaign, warm_configs
+    from maglevd.campaign.runner import (WarmUp, close_client, open_client, register_warm_up, run_campaign,
+                                         warm_configs)
     from maglevd.campaign.spec import load_campaign
     from maglevd.config.loader import apply_override, load
 
@@ -197,8 +198,7 @@ def main():
                 wc.append(time.perf_counter() - t0)
             loop_speed.append(1.0 / statistics.median(w))
             chunk_speed.append(1.0 / statistics.median(wc))
-        client.close()
-        client.cluster.close()
+        close_client(client)
     serial_s, plain_s, campaign_s = (statistics.median(x) for x in (serial, plain, campaign))
     throughput = statistics.median(s_ / c_ for s_, c_ in zip(serial, campaign))
     per_core = max(statistics.median(loop_speed), statistics.median(chunk_speed))

@@ -228,7 +228,7 @@ def test_a_second_campaign_of_the_same_controllers_does_not_warm_the_workers_up_
     compiles (the workers would otherwise set it up again, ~0.1 s a campaign):
     not again for the same spec or another payload and seeds, again when the
     controller changes; the rows are the same."""
-    from maglevd.campaign.runner import open_client, run_campaign
+    from maglevd.campaign.runner import close_client, open_client, run_campaign
     spec = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.0, 0.05]}}, duration=0.02)
     heavier = write_spec(tmp_path, {"grid": {"plant.payload_mass": [0.1]}, "seeds": 2}, duration=0.02,
                          name="heavier.yaml")
@@ -246,8 +246,7 @@ def test_a_second_campaign_of_the_same_controllers_does_not_warm_the_workers_up_
             run_campaign(load_campaign(path), store, client)
             rows.append(store.rows())
     finally:
-        client.close()
-        client.cluster.close()
+        close_client(client)
     assert registered == ["adaptive", "pid"], registered
     strip = lambda rs: [{k: v for k, v in r.items() if k not in ("wall_s", "worker")} for r in rs]   # noqa: E731
     assert json.dumps(strip(rows[0]), sort_keys=True) == json.dumps(strip(rows[1]), sort_keys=True)  # NaN == NaN
@@ -539,7 +538,7 @@ def test_the_embedded_clusters_workers_keep_glibcs_adaptive_malloc(monkeypatch):
     embedded cluster unsets it (runner.CLUSTER_CONFIG), for its workers and for
     anything this process starts later."""
     import os
-    from maglevd.campaign.runner import open_client
+    from maglevd.campaign.runner import close_client, open_client
     monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     before = None
     client, _ = open_client(None, 1)
@@ -549,8 +548,26 @@ def test_the_embedded_clusters_workers_keep_glibcs_adaptive_malloc(monkeypatch):
         assert list(seen.values()) == [before], seen
         assert os.environ.get("MALLOC_TRIM_THRESHOLD_") == before
     finally:
-        client.close()
-        client.cluster.close()
+        close_client(client)
+
+
+def test_closing_the_embedded_cluster_quietens_its_workers_then_closes_client_and_cluster():
+    """runner.close_client: distributed logs a worker heartbeat its own shutdown
+    cuts off as an ERROR with a traceback (dask/distributed#9032), after a
+    campaign that finished; the workers' logger goes to CRITICAL first (it was
+    not), then the client and the embedded cluster close."""
+    import logging
+    from maglevd.campaign.runner import close_client, open_client
+    client, _ = open_client(None, 1)
+    client.wait_for_workers(1)
+    before = client.run(lambda: logging.getLogger("distributed.worker").getEffectiveLevel())
+    assert all(level < logging.CRITICAL for level in before.values()), before
+    quietened = []
+    run = client.run
+    client.run = lambda fn, *a, **k: quietened.append((fn.__name__, run(fn, *a, **k))) or quietened[-1][1]
+    close_client(client)
+    assert quietened == [("_quiet_worker_log", {w: logging.CRITICAL for w in before})], quietened
+    assert client.status == "closed" and client.cluster.status.name == "closed"
 
 
 @pytest.mark.parametrize("spec", sorted(glob.glob(os.path.join(REPO, "configs", "campaigns", "*.yaml"))),

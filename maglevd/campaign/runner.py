@@ -10,6 +10,7 @@ a lost worker are retried (`retries`).  The loop's kernels release the GIL, so a
 running task never starves the worker's heartbeat.
 """
 import itertools
+import logging
 import math
 import os
 import pickle
@@ -157,6 +158,30 @@ def open_client(scheduler=None, workers=None):
         client = Client(cluster)
     client.has_dashboard = has_dashboard
     return client, f"embedded LocalCluster, {n} worker process(es)"
+
+
+def _quiet_worker_log():
+    """In a worker: its logger to CRITICAL; the level it has now."""
+    log = logging.getLogger("distributed.worker")
+    log.setLevel(logging.CRITICAL)
+    return log.level
+
+
+def close_client(client):
+    """Close the client, and the embedded cluster with it (a running cluster is
+    left running).  The embedded workers' logs are quietened first: distributed
+    logs a heartbeat that its own shutdown cuts off as an ERROR with a traceback
+    (dask/distributed#9032), which then followed one campaign in about thirty
+    that had finished cleanly."""
+    cluster = getattr(client, "cluster", None)
+    if cluster is not None:
+        try:
+            client.run(_quiet_worker_log)
+        except Exception:       # noqa: BLE001 - a worker already gone has nothing to say
+            pass
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 def guided_batches(runs, n_threads):

@@ -20,7 +20,7 @@ def cmd_run(args):
         store = ResultStore(args.out, camp, resume=args.resume)
     except (ConfigError, FileExistsError, ValueError, OSError) as e:
         return fail(e)
-    from maglevd.campaign.runner import dashboard, open_client, run_campaign
+    from maglevd.campaign.runner import close_client, dashboard, open_client, run_campaign
     keep = "all" if args.keep_logs else "failing" if args.keep_failing else ""
     client, what = open_client(args.scheduler, args.workers)
     link = dashboard(client)
@@ -36,10 +36,7 @@ def cmd_run(args):
         return EXIT_INTERRUPTED
     finally:
         bar.close()
-        client.close()
-        cluster = getattr(client, "cluster", None)
-        if cluster is not None:
-            cluster.close()
+        close_client(client)
     print(f"maglevd campaign: {done} runs in {args.out} ({failed} failed a limit or were invalid, "
           f"{invalid} invalid)", file=sys.stderr)
     return 0
@@ -109,17 +106,14 @@ def cmd_worst(args):
             raise ConfigError(f"--trials: a number >= 0, got {args.trials}")
     except (ConfigError, OSError, ValueError) as e:
         return fail(e)
-    from maglevd.campaign.runner import open_client
+    from maglevd.campaign.runner import close_client, open_client
     from maglevd.campaign.worst import search, violation
     client, what = open_client(args.scheduler, args.workers)
     print(f"maglevd campaign worst: corners, then {args.trials} Optuna trials on {what}", file=sys.stderr, flush=True)
     try:
         worst, evaluated = search(camp, design, client, args.trials, args.batch or len(client.nthreads()) or 1)
     finally:
-        client.close()
-        cluster = getattr(client, "cluster", None)
-        if cluster is not None:
-            cluster.close()
+        close_client(client)
     if worst is None:
         return fail("no valid run was found in the box")
     params = {k.removeprefix("param:"): v for k, v in worst.items() if k.startswith("param:")}
