@@ -60,11 +60,14 @@ def test_keys_that_only_together_are_wrong_are_refused_naming_both(tmp_path):
     assert "Traceback" not in r.stderr and r.stdout == ""
     r = maglevd("config", "--config", DEFAULT, "--set", "controller.reference_acceleration.Z=0.4")
     assert r.returncode == 0, r.stderr
-    # a null share is the controller's own: the kinematic PID's Z ramp spends 0.2 accelerating, the adaptive law's 0
-    r = maglevd("config", "--config", DEFAULT, "--set", "controller.type=pid", "--set",
-                "controller.reference_deceleration=0.9")
-    assert r.returncode == 2 and "reference_acceleration.Z (null: the controller's own 0.2)" in r.stderr, r.stderr
-    r = maglevd("config", "--config", DEFAULT, "--set", "controller.reference_deceleration=0.9")
+    # a null share is each controller's own (the kinematic PID's Z ramp spends 0.2 accelerating), and a
+    # live switch can run any of them: checked whichever controller the config selects
+    for selected in ("controller.type=pid", "controller.type=adaptive"):
+        r = maglevd("config", "--config", DEFAULT, "--set", selected, "--set", "controller.reference_deceleration=0.9")
+        assert r.returncode == 2, r.stderr
+        assert "reference_acceleration.Z (null: the pid_kinematic controller's own 0.2)" in r.stderr, r.stderr
+    r = maglevd("config", "--config", DEFAULT, "--set", "controller.reference_deceleration=0.9", "--set",
+                "controller.reference_acceleration.Z=0.0")
     assert r.returncode == 0, r.stderr
 
 

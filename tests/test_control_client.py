@@ -47,3 +47,19 @@ def test_status_without_a_daemon_says_so_and_exits_1(tmp_path):
     r = maglevd("status", env=env, timeout=20)
     assert r.returncode == 1
     assert "control.sock does not exist (is it running?)" in r.stderr, r.stderr
+
+
+def test_a_live_gains_change_gets_the_checks_across_keys_a_config_file_gets():
+    """ControlApi.set_gains: a deceleration that leaves the kinematic PID's Z ramp
+    (accelerating over its first 20 %) more than its whole time is refused with the
+    config's own message, before anything reaches the loop (no daemon here: a
+    refused change never touches its arrays)."""
+    from types import SimpleNamespace
+
+    from maglevd.config.loader import load
+    from maglevd.daemon.control_api import ControlApi
+    api = ControlApi(SimpleNamespace(config=load(None, ["controller.type=pid"]), pid=0))
+    r = api.set_gains({"controller.reference_deceleration": 0.9})
+    assert r["ok"] is False
+    assert r["error"].startswith("set_gains: controller.reference_acceleration.Z (null: the pid_kinematic"), r
+    assert api.d.config["controller"]["reference_deceleration"] == 0.6        # unchanged

@@ -79,12 +79,14 @@ def test_contents(committed):
 
 
 def test_importable_without_numba():
-    """The generated gains, and the config loader with the whole schema: the CLI's
-    client commands (gains set, config) read a config without compiling anything."""
+    """The generated gains, and the config loader with the whole schema and its checks
+    across keys: the CLI's client commands (gains set, config) read a config without
+    compiling anything."""
     code = ("import sys; sys.modules['numba'] = None\n"      # any numba import would raise
             "import maglevd.controllers.default_gains as g\n"
-            "from maglevd.config.loader import defaults\n"
+            "from maglevd.config.loader import defaults, load\n"
             "defaults()\n"
+            "load(None, ['controller.type=pid', 'controller.reference_deceleration=0.7'])\n"   # and the relations
             "print(len(g.PID_KP))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert r.returncode == 0 and r.stdout.strip() == "5", r.stderr

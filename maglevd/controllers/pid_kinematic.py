@@ -37,14 +37,13 @@ G_DT, G_EXC = COMMON_GAINS.offset("dt"), COMMON_GAINS.offset("exc")
 # 247 and 246 at 0.15), for 0.007 s more empty (0.039 s).
 # Z's D term takes the ramp's rate (rate_feedforward), so the carrier follows the ramp
 # instead of lagging it and catching up past its end; the ramp then sets Z's settling.  It
-# runs at 0.017 m/s and starts from rest over its first 20 % (REFERENCE_ACCELERATION: a
-# full-speed start kicks IA down at the release, as the lag did not).  From the Table II
+# runs at 0.017 m/s and starts from rest over its first 20 % (its table row's
+# reference_acceleration: a full-speed start kicks IA down at the release, as the lag did not).  From the Table II
 # offsets Z settles in 0.039 s empty (0.045 s lagging a 0.021 m/s ramp); the +-20 % Monte
 # Carlo over five seeds of 1000 runs meets every limit in 995-999 (982-990 lagging), the
 # slowest Z 0.041 s in 99 runs of 100 (0.049-0.054).  At 0.40 kg, where IA is at its limit
 # from the start, Z settles in 0.102 s against 0.094 (docs/controllers.md, Monte Carlo)
 REFERENCE_RATE = {"X": 0.03, "Z": 0.017, "psi": 0.12}
-REFERENCE_ACCELERATION = {"Z": 0.2}
 
 
 @kernel_jit

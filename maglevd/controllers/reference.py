@@ -81,6 +81,18 @@ def move_duration(move, rate, accel, decel, i):
 
 
 @kernel_jit
+def move_time(move, rate, sync, accel, decel, i):
+    """Seconds DOF i's profile runs over: its own move_duration, or in a
+    coordinated move (sync) the longest of every DOF's."""
+    if not sync:
+        return move_duration(move, rate, accel, decel, i)
+    longest = 0.0
+    for k in range(5):
+        longest = max(longest, move_duration(move, rate, accel, decel, k))
+    return longest
+
+
+@kernel_jit
 def move_rate(move, rate, sync, accel, decel, i):
     """DOF i's reference rate this sample along the move under way (m/s, rad/s), the
     slope of what reference() gave: 0 on a DOF that steps, before the move's first
@@ -88,10 +100,7 @@ def move_rate(move, rate, sync, accel, decel, i):
     and the caller takes no rate.)"""
     if rate[i] <= 0.0 or move[M_ELAPSED] <= 0.0:
         return 0.0
-    d = move_duration(move, rate, accel, decel, i)
-    if sync:
-        for k in range(5):
-            d = max(d, move_duration(move, rate, accel, decel, k))
+    d = move_time(move, rate, sync, accel, decel, i)
     if d <= 0.0:
         return 0.0
     return (move[M_GOAL + i] - move[M_START + i]) * profile_speed(move[M_ELAPSED] / d, accel[i], decel) / d
@@ -118,13 +127,9 @@ def reference(t, ref0, exc, ref, rate, sync, accel, decel, dt, started, pose, mo
         move[M_ELAPSED] = 0.0
     if started and dof < 0:                     # along the move towards the offsets
         move[M_ELAPSED] += dt
-        longest = 0.0
-        if sync:
-            for i in range(5):
-                longest = max(longest, move_duration(move, rate, accel, decel, i))
         for i in range(5):
             if rate[i] > 0.0:
-                d = longest if sync else move_duration(move, rate, accel, decel, i)
+                d = move_time(move, rate, sync, accel, decel, i)
                 f = profile(move[M_ELAPSED] / d, accel[i], decel) if d > 0.0 else 1.0
                 ref[i] = move[M_START + i] + (move[M_GOAL + i] - move[M_START + i]) * f
     if dof < 0:

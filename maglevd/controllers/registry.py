@@ -33,11 +33,14 @@ def reference_rates(config, module=None):
     return [rates[n] if rates[n] is not None else own[n] for n in DOF_NAMES]
 
 
-def reference_accelerations(config, module=None):
+def reference_accelerations(config, module=None, entry=None):
     """Per DOF the share of a ramp spent accelerating: controller.reference_acceleration,
-    and where that is null the controller module's own (its REFERENCE_ACCELERATION),
-    else 0.  module None: the configured controller's."""
-    own = getattr(module or controller_module(config), "REFERENCE_ACCELERATION", {})
+    and where that is null the controller's own (its table row's), else 0.  The
+    controller by its module or its table row; neither: the configured one."""
+    if entry is None:
+        entry = controller_entry(config) if module is None else \
+            next(c for c in CONTROLLERS if c.module_name == module.__name__)
+    own = entry.reference_acceleration or {}
     shares = config["controller"]["reference_acceleration"]
     return [shares[n] if shares[n] is not None else own.get(n, 0.0) for n in DOF_NAMES]
 

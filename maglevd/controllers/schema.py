@@ -19,7 +19,7 @@ from maglevd.controllers.default_gains import (
                                                PID_KP,
                                                POSE_NOISE,
 )
-from maglevd.controllers.table import choices
+from maglevd.controllers.table import CONTROLLERS, choices
 
 # tuned on configs/table2.yaml (empty and 250 g), v1 and v3 on the Monte Carlo (docs/controllers.md)
 ADAPTIVE_GAMMA = {
@@ -136,7 +136,9 @@ SECTIONS = {
                                                "with reference_deceleration at most 1; coordinated moves are "
                                                "straight lines only with equal shares); null = the controller's "
                                                "own (Z: the kinematic PID 0.2, which feeds the reference's rate "
-                                               "forward; everything else 0)", min=0.0, max=1.0, nullable=True,
+                                               "forward; everything else 0; a log records the null, so its replay "
+                                               "takes the code's value then: pin it where a log must replay across "
+                                               "versions)", min=0.0, max=1.0, nullable=True,
                                                absent=0.0)
                                    for name in DOF_NAMES},
         "reference_deceleration": Param(0.6, "float", "", "the fraction of each ramp's time spent decelerating "
@@ -235,17 +237,19 @@ SECTIONS = {
 
 
 def _ramp_shares(config):
+    """Each controller's ramp shares (a live switch can run any of them, each on its
+    own where the config's share is null) within the ramp's time."""
     from maglevd.controllers.registry import reference_accelerations     # registry imports this module
     c = config["controller"]
-    for name, accel in zip(DOF_NAMES, reference_accelerations(config)):
-        if accel + c["reference_deceleration"] > 1.0:
-            given = accel if c["reference_acceleration"][name] is not None else \
-                f"null: the controller's own {accel}"
-            return (f"controller.reference_acceleration.{name} ({given}) + controller.reference_deceleration "
-                    f"({c['reference_deceleration']}) exceed 1: a ramp cannot spend more than its whole time "
-                    "speeding up and slowing down")
+    for entry in CONTROLLERS:
+        for name, accel in zip(DOF_NAMES, reference_accelerations(config, entry=entry)):
+            if accel + c["reference_deceleration"] > 1.0:
+                given = accel if c["reference_acceleration"][name] is not None else \
+                    f"null: the {entry.name} controller's own {accel}"
+                return (f"controller.reference_acceleration.{name} ({given}) + controller.reference_deceleration "
+                        f"({c['reference_deceleration']}) exceed 1: a ramp cannot spend more than its whole time "
+                        "speeding up and slowing down")
     return None
 
 
-# checks across keys, each config -> a message naming the keys, or None (config/loader.check_relations)
 RELATIONS = (_ramp_shares,)

@@ -26,6 +26,10 @@ class Controller:
     selected_by: dict         # the controller.* settings that pick it
     aliases: tuple = ()       # further names `maglevd switch` accepts
     logged: bool = True       # its state goes to the log
+    # its own share of a ramp spent accelerating from rest, per DOF, where
+    # controller.reference_acceleration is null (registry.reference_accelerations);
+    # here, not in its module, so the config's checks read it without numba
+    reference_acceleration: dict = None
 
     @property
     def module(self):
@@ -39,7 +43,7 @@ class Controller:
 CONTROLLERS = (
     Controller("none", "maglevd.controllers.zero_current", {"type": "none"}, logged=False),
     Controller("pid_kinematic", "maglevd.controllers.pid_kinematic", {"type": "pid", "partition": "kinematic"},
-               ("kinematic",)),
+               ("kinematic",), reference_acceleration={"Z": 0.2}),      # why: pid_kinematic.REFERENCE_RATE
     Controller("pid_naive", "maglevd.controllers.pid_naive", {"type": "pid", "partition": "naive"}, ("naive",)),
     Controller("adaptive", "maglevd.controllers.adaptive", {"type": "adaptive"}),
 )

@@ -7,7 +7,7 @@ import copy
 import threading
 import time
 
-from maglevd.config.loader import ConfigError, apply_override
+from maglevd.config.loader import ConfigError, apply_override, check_relations
 from maglevd.controllers import bank
 from maglevd.controllers.table import NAMES, resolve, switch_names
 from maglevd.daemon.status import status_dict
@@ -63,6 +63,10 @@ class ControlApi:
                 apply_override(new, key, value, "set_gains")
             except ConfigError as e:
                 return {"ok": False, "error": str(e)}
+        try:
+            check_relations(new, "set_gains")          # the checks across keys, as a config file gets
+        except ConfigError as e:
+            return {"ok": False, "error": str(e)}
         gains, _ = bank.make_bank_arrays(new, active=self.d.active_index())
         # CMD_GAINS writes from gains[2]: the active and pending slots stay the loop's own
         sample = self._post(sh.CMD_GAINS, 0, gains[2:], require_running=False)
