@@ -121,8 +121,8 @@ SECTIONS = {
                                        "integrator held while the reference moves, the others a step; Z: the "
                                        "adaptive law 0.016 m/s, the kinematic PID 0.017, the others 0.0225; psi: "
                                        "the adaptive law 0.18 rad/s, the kinematic PID 0.12, the others 0.15; "
-                                       "a log records the null, so its replay takes the code's value then: pin the rate where a log "
-                                       "must replay across versions)",
+                                       "a log records the null, so its replay takes the code's value then: pin "
+                                       "the rate where a log must replay across versions)",
                                        min=0.0, nullable=True, absent=0.0)
                            for name in DOF_NAMES},
         "reference_coordinated": Param(False, "bool", "", "a move's ramps all end together, in the slowest "
@@ -252,4 +252,5 @@ def _ramp_shares(config):
     return None
 
 
+# checks across keys, each config -> a message naming the keys, or None (config/loader.check_relations)
 RELATIONS = (_ramp_shares,)
