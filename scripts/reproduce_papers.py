@@ -6,7 +6,8 @@
 2. The payload from the Table II offsets, up to 90 % of the actuators' static
    limit (printed, at the operating point and at the initial pose), for each
    controller's default design: settling per DOF and its ratio to the empty
-   figure, and the fault if any.
+   figure, and the fault if any; and the largest payload whose every DOF
+   settles within 2x its empty figure (bisected to 2.5 g).
 3. Paper 001: closed-loop -3 dB bandwidth of each DOF, from a chirp on that
    DOF's reference (small amplitude, at rest), for the kinematic and the
    naive partition (and the adaptive controller for comparison).
@@ -138,6 +139,17 @@ def effort_at_rest(results):
 
 PAYLOADS_KG = (0.0, 0.1, 0.2, 0.25, 0.3, 0.35, 0.4)
 SETTLE_PAYLOADS_KG = (0.0, 0.25, 0.35, 0.4)      # sim_plant.fastest_settle: about 8 s each
+RATIO_TARGET = 2.0          # issue 13: loaded settling within 2x the empty figures
+BISECT_TOLERANCE_KG = 0.0025
+
+
+def largest_within(within, lo, hi, tolerance):
+    """The largest payload between lo, where within(kg) holds, and hi, where it
+    does not, to `tolerance` kg by bisection (within taken as monotone)."""
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if within(mid) else (lo, mid)
+    return lo
 
 
 def payloads(workdir, duration):
@@ -153,17 +165,38 @@ def payloads(workdir, duration):
           f"pose ({coil0}): a heavier payload cannot be held there and falls until the gaps close")
     print("2 % settling, true pose, s (ratio to the empty figure); fault")
     print(f"{'':27s}" + "".join(f"{d:>14s}" for d in DOFS))
+
+    def settling(ctl, m):
+        """(settling per DOF, fault cause) of the Table II transient with payload m."""
+        path = _run("configs/table2.yaml", None, {"controller.type": ctl, "plant.payload_mass": m}, duration,
+                    workdir, f"pay_{ctl}_{m}")
+        rep = analyse(path, truth=True)
+        fault = next((e["detail"].get("cause") for e in rep["events"] if e["kind"] == "fault"), "none")
+        return np.array([rep["dof"][d]["settling_2pct_s"] for d in DOFS]), fault
+
+    def meets(settle, fault, empty):
+        """Held without a fault, every DOF within RATIO_TARGET of its empty settling."""
+        return fault == "none" and bool(np.all(settle <= RATIO_TARGET * empty))
+
+    largest = {}
     for ctl in ("pid", "adaptive"):
-        empty = None
+        empty, held = None, []
         for m in PAYLOADS_KG:
-            path = _run("configs/table2.yaml", None, {"controller.type": ctl, "plant.payload_mass": m}, duration,
-                        workdir, f"pay_{ctl}_{m}")
-            rep = analyse(path, truth=True)
-            settle = np.array([rep["dof"][d]["settling_2pct_s"] for d in DOFS])
+            settle, fault = settling(ctl, m)
             empty = settle if empty is None else empty
-            fault = next((e["detail"].get("cause") for e in rep["events"] if e["kind"] == "fault"), "none")
+            held.append(meets(settle, fault, empty))
             print(f"{ctl + f' {m:.2f} kg':27s}" + "".join(f"{s_:8.3f} ({s_ / e:3.1f}x)" for s_, e in zip(settle, empty))
                   + f"  {fault}")
+        if all(held):
+            largest[ctl] = PAYLOADS_KG[-1]
+            continue
+        miss = held.index(False)            # the sweep brackets the bisection
+        largest[ctl] = largest_within(lambda m, ctl=ctl, empty=empty: meets(*settling(ctl, m), empty),
+                                      PAYLOADS_KG[miss - 1], PAYLOADS_KG[miss], BISECT_TOLERANCE_KG)
+    print(f"the largest payload settling within {RATIO_TARGET:g}x its empty figures on every DOF, without a fault "
+          f"(bisected to {BISECT_TOLERANCE_KG * 1e3:g} g; {PAYLOADS_KG[-1]:.2f} if every payload swept does), kg "
+          f"(share of the limit at the operating point / at the initial pose):")
+    print("".join(f"{'':27s}{ctl:9s}{m:7.4f}  ({m / kg:.0%} / {m / kg0:.0%})\n" for ctl, m in largest.items()), end="")
     from sim_plant.fastest_move import fastest_vertical_move
     z0 = config["plant"]["initial"]["Z"]
     fastest = [fastest_vertical_move(config["plant"], config["controller"]["current_loop"]["current_limit"], m, z0)
