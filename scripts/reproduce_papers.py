@@ -191,6 +191,9 @@ def payloads(workdir, duration):
             largest[ctl] = PAYLOADS_KG[-1]
             continue
         miss = held.index(False)            # the sweep brackets the bisection
+        if miss == 0:                       # the empty run itself faulted or never settled
+            largest[ctl] = 0.0
+            continue
         largest[ctl] = largest_within(lambda m, ctl=ctl, empty=empty: meets(*settling(ctl, m), empty),
                                       PAYLOADS_KG[miss - 1], PAYLOADS_KG[miss], BISECT_TOLERANCE_KG)
     print(f"the largest payload settling within {RATIO_TARGET:g}x its empty figures on every DOF, without a fault "
