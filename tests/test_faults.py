@@ -101,6 +101,28 @@ def test_the_coil_check_waits_its_time_not_its_samples(compiled):
 
 
 @pytest.mark.parametrize("compiled", [True, False])
+def test_the_coil_model_sees_the_card_watchdog_drive_0_v_through_a_stall(compiled):
+    """A reading 8 ms after the last write, past the card's 5 ms watchdog: the card
+    drove 0 V from 5 ms on, so the model's current has decayed as the coil's did
+    (L/R = 0.47 ms), not held at the commanded 2 V's; with no card watchdog
+    (card_timeout 0: a Comedi card holds its outputs) the model holds it."""
+    from maglevd.safety import checks
+    check = checks.coil_mismatch if compiled else checks.coil_mismatch.py_func
+    r, ind, k_a = np.full(5, 8.017), np.full(5, 3.752e-3), 1.0
+    volts = np.full(5, 2.0)
+
+    def model_after_stall(card_timeout):
+        state = np.zeros(32)
+        state[10:15] = k_a * 2.0 / r                     # settled at the held command
+        check(k_a * volts / r, volts, r, ind, k_a, 9.0, 8e-3, card_timeout, 0.05, 0.5, 2e-3, state, 0, 10, 20)
+        return state[10:15]
+    expect = k_a * 2.0 / r * np.exp(-r / ind * 3e-3)     # held to 5 ms, then 3 ms of decay
+    assert model_after_stall(5e-3) == pytest.approx(expect, rel=1e-9)
+    assert np.all(model_after_stall(5e-3) < 0.01 * k_a * 2.0 / r)
+    assert model_after_stall(0.0) == pytest.approx(k_a * 2.0 / r, rel=1e-9)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
 def test_the_coil_check_tolerates_a_coil_20_percent_off_its_model_but_not_an_open_one(compiled):
     """The coil check's limits on a coil the Monte Carlo can draw, R 20 % low and
     L 20 % high (time constant 1.5x the model's): healthy, it is not a fault
