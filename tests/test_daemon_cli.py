@@ -215,19 +215,19 @@ def test_a_host_stall_past_the_card_watchdog_is_not_a_coil_fault(daemon_env, tmp
     r = cli(daemon_env, "run", "--config", str(path), "--log", daemon_env["log"], "--duration", "3")
     truth = read_log(daemon_env["log"], "/sim/truth")
     assert truth[-1].card_watchdog_trips >= 1, "the stall did not outlast the card's watchdog"
-    faults = [json.loads(e["detail"])["cause"] for e in read_log(daemon_env["log"], "/maglev/event")
-              if e["kind"] == "fault"]
-    assert "coil_mismatch" not in faults, (faults, r.stderr)
+    fault_events = [e for e in read_log(daemon_env["log"], "/maglev/event") if e["kind"] == "fault"]
+    faults = [json.loads(e["detail"])["cause"] for e in fault_events]
+    assert "coil_mismatch" not in faults, (fault_events, r.stderr)
     # At 0 V the carrier stays in range for 0.15 s and leaves it by 0.2 s (measured with
     # longer card_hang values); a host that stalls the loop that long on top of the
     # injected 8 ms (CI did once) loses the carrier for real, and the range fault is right.
     t = np.array([m.t for m in read_log(daemon_env["log"], "/maglev/sample")])
-    stall_s = float(np.diff(t).max())
+    stall_s, stall_at = float(np.diff(t).max()), float(t[np.argmax(np.diff(t))])
     if stall_s < 0.12:
-        assert r.returncode == 0, r.stderr
-        assert faults == [], (faults, stall_s)
+        assert r.returncode == 0, (r.stderr, fault_events, stall_s, stall_at)
+        assert faults == [], (fault_events, stall_s, stall_at)
     else:
-        assert set(faults) <= {"sensor_range", "travel"}, (faults, stall_s)
+        assert set(faults) <= {"sensor_range", "travel"}, (fault_events, stall_s, stall_at)
 
 
 def test_the_watchdog_is_fed_while_the_daemon_shuts_down(daemon_env, tmp_path):
