@@ -16,6 +16,15 @@ def read_log(path, topic):
         return [d for _, _, _, d in reader.iter_decoded_messages(topics=[topic])]
 
 
+def longest_stall(path):
+    """(seconds, at t) of the longest interval between two consecutive logged samples:
+    the longest the loop was held up (an injected card_hang, or the host)."""
+    t = [m.t for m in read_log(path, "/maglev/sample")]
+    gaps = [b - a for a, b in zip(t, t[1:])]
+    k = max(range(len(gaps)), key=gaps.__getitem__)
+    return gaps[k], t[k]
+
+
 def summary(path):
     with open(path, "rb") as f:
         return make_reader(f, validate_crcs=True).get_summary()

@@ -1,4 +1,6 @@
 """The opt-in automatic reset's policy (maglevd.daemon.auto_reset)."""
+import pytest
+
 from maglevd.config.loader import defaults
 from maglevd.daemon.auto_reset import AutoReset
 
@@ -48,7 +50,7 @@ def test_the_daemon_re_arms_by_itself_after_an_overrun_burst(daemon_env, tmp_pat
     import yaml
 
     from tests.conftest import cli
-    from tests.mcap_read import read_log
+    from tests.mcap_read import longest_stall, read_log
     cfg = yaml.safe_load(open(daemon_env["config"]))
     cfg["safety"] = {"enabled": True, "auto_reset": {"enabled": True, "holdoff_s": 0.5}}
     cfg["hal"] = {"card_watchdog_ms": 0.0}
@@ -60,5 +62,9 @@ def test_the_daemon_re_arms_by_itself_after_an_overrun_burst(daemon_env, tmp_pat
     events = read_log(daemon_env["log"], "/maglev/event")
     resets = [json.loads(e["detail"]) for e in events if e["kind"] == "auto_reset"]
     faults = [json.loads(e["detail"]) for e in events if e["kind"] == "fault"]
-    assert any(f["cause"] == "overruns" for f in faults), (faults, r.stderr)
+    stall_s, stall_at = longest_stall(daemon_env["log"])
+    if stall_s > 0.12 and any(f["cause"] in ("sensor_range", "travel") for f in faults):
+        pytest.skip(f"the host held the loop up {stall_s:.3f} s at t = {stall_at:.3f} s: the carrier was "
+                    f"lost for real (a sensor fault, which waits for an operator), not what this tests")
+    assert any(f["cause"] == "overruns" for f in faults), (faults, r.stderr, stall_s, stall_at)
     assert resets and resets[0]["ok"] is True and resets[0]["cleared"]["cause"] == "overruns", resets

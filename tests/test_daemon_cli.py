@@ -15,7 +15,7 @@ import zmq
 
 from maglevd.net.control_client import request
 from tests.conftest import DAEMON_RATE, REPO, cli
-from tests.mcap_read import read_log, summary
+from tests.mcap_read import longest_stall, read_log, summary
 
 RATE = DAEMON_RATE
 
@@ -221,8 +221,7 @@ def test_a_host_stall_past_the_card_watchdog_is_not_a_coil_fault(daemon_env, tmp
     # At 0 V the carrier stays in range for 0.15 s and leaves it by 0.2 s (measured with
     # longer card_hang values); a host that stalls the loop that long on top of the
     # injected 8 ms (CI did once) loses the carrier for real, and the range fault is right.
-    t = np.array([m.t for m in read_log(daemon_env["log"], "/maglev/sample")])
-    stall_s, stall_at = float(np.diff(t).max()), float(t[np.argmax(np.diff(t))])
+    stall_s, stall_at = longest_stall(daemon_env["log"])
     if stall_s < 0.12:
         assert r.returncode == 0, (r.stderr, fault_events, stall_s, stall_at)
         assert faults == [], (fault_events, stall_s, stall_at)
