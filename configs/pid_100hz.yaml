@@ -1,6 +1,6 @@
 # Kinematic PID designed for ~100 Hz closed-loop bandwidth (python scripts/design_gains.py --f-pid 100).
-# Small-signal bandwidth 119-125 Hz; from the table2 offsets it saturates and overshoots more than the 60 Hz defaults.
-# On the observer defaults it sits at 0.56 V rms on IA at rest; configs/pid_fast.yaml is the quiet fast design.
+# Small-signal bandwidth 113-122 Hz; from the table2 offsets it saturates and overshoots more than the 60 Hz defaults.
+# On the observer defaults it sits at 0.61 V rms on IA at rest (scripts/reproduce_papers.py); configs/pid_fast.yaml is the quiet fast design.
 loop:
   rate_hz: 20000
 controller:
