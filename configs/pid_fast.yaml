@@ -7,7 +7,8 @@
 # (the lateral coils at their limit, a heavier carrier); at 30 mm/s, the kinematic PID's
 # own X rate, 0.001 and 0.007 mm, X settling in 0.025 s instead of 0.011 s.  psi ramps at
 # 0.12 rad/s (the others' 0.15): with 250 g psi overshot 0.041 mrad against 0.014 empty and
-# Z 0.019 against 0.010 mm; now 0.016 and 0.011 (empty 0.018, 0.010), psi settling 0.037 s.
+# Z 0.019 against 0.010 mm; at 0.12 (scripts/reproduce_papers.py today) 0.017 and 0.008 (empty 0.019, 0.008),
+# psi settling 0.037 s.
 loop:
   rate_hz: 20000
 controller:
