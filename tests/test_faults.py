@@ -104,7 +104,7 @@ def test_the_coil_check_waits_its_time_not_its_samples(compiled):
 def test_the_coil_model_sees_the_card_watchdog_drive_0_v_through_a_stall(compiled):
     """A reading 8 ms after the last write, past the card's 5 ms watchdog: the card
     drove 0 V from 5 ms on, so the model's current has decayed as the coil's did
-    (L/R = 0.47 ms), not held at the commanded 2 V's; with no card watchdog
+    (L/R = 0.47 ms), not held where the commanded 2 V drives it; with no card watchdog
     (card_timeout 0: a Comedi card holds its outputs) the model holds it."""
     from maglevd.safety import checks
     check = checks.coil_mismatch if compiled else checks.coil_mismatch.py_func
